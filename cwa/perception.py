@@ -263,6 +263,46 @@ def _kernel(xf, xw, phi, gam, cc, dd, xi0, rest, thr, mode, store, out, ref, do_
                 acc[bi, c] = s[c]
 
 
+@njit(cache=True, nogil=True)
+def _sq_err_kernel(xf, xw, phi, gam, cc, dd, xi0, ref, acc, bad):  # pragma: no cover
+    """The VMPE hot path of ``_kernel`` (no threshold, nothing stored, squared error to
+    ``ref`` accumulated): the same arithmetic, expression for expression, so both kernels give
+    bit-equal sums (tested). Channels are taken as two groups of three axes that share one
+    model (otoliths on ``xf``, canals on ``xw``); each group is one pass over time with its
+    three recursions written out side by side, which the compiler keeps in registers. About
+    4x the general kernel on a channel-major record (``cwa.run``'s layout), 2x on (B, N, 3)
+    contiguous ones. Non-finite input is detected through the running sum of |u|, which a
+    NaN or inf poisons."""
+    B, N = xf.shape[0], xf.shape[1]
+    for bi in range(B):
+        for grp in range(2):
+            x = xf if grp == 0 else xw
+            o = 3 * grp
+            p0, p1, g0, g1 = phi[o, 0], phi[o, 1], gam[o, 0], gam[o, 1]
+            c0, c1, d = cc[o, 0], cc[o, 1], dd[o]
+            a0, a1, a2 = x[bi, 0, 0], x[bi, 0, 1], x[bi, 0, 2]
+            z10, z20 = xi0[o, 0] * a0, xi0[o, 1] * a0
+            z11, z21 = xi0[o, 0] * a1, xi0[o, 1] * a1
+            z12, z22 = xi0[o, 0] * a2, xi0[o, 1] * a2
+            s0 = s1 = s2 = m = 0.0
+            for k in range(N):
+                u0, u1, u2 = x[bi, k, 0], x[bi, k, 1], x[bi, k, 2]
+                m += abs(u0) + abs(u1) + abs(u2)
+                y0 = c0 * z10 + c1 * z20 + d * u0
+                y1 = c0 * z11 + c1 * z21 + d * u1
+                y2 = c0 * z12 + c1 * z22 + d * u2
+                z10, z20 = p0 * z10 + g0 * u0, p1 * z20 + g1 * u0
+                z11, z21 = p0 * z11 + g0 * u1, p1 * z21 + g1 * u1
+                z12, z22 = p0 * z12 + g0 * u2, p1 * z22 + g1 * u2
+                e0, e1, e2 = ref[k, o] - y0, ref[k, o + 1] - y1, ref[k, o + 2] - y2
+                s0 += e0 * e0
+                s1 += e1 * e1
+                s2 += e2 * e2
+            if not m <= 1.0e308:
+                bad[bi] = 1
+            acc[bi, o], acc[bi, o + 1], acc[bi, o + 2] = s0, s1, s2
+
+
 @dataclass(frozen=True)
 class Channels:
     """Kernel data of the six perception channels: otoliths on f_x, f_y, f_z, then canals on
@@ -329,6 +369,13 @@ def _first_nonfinite(names: tuple[str, str], f: np.ndarray, omega: np.ndarray) -
     return "non-finite input"
 
 
+def _same_model_per_group(ch: Channels) -> bool:
+    """The three otolith rows share one model, and so do the three canal rows (always so
+    for ``channels()``; the fast kernel relies on it)."""
+    return all(np.array_equal(a[0:3], a[[0, 0, 0]]) and np.array_equal(a[3:6], a[[3, 3, 3]])
+               for a in (ch.phi, ch.gam, ch.c, ch.d, ch.xi0))
+
+
 def run_channels(ch: Channels, f: np.ndarray, omega: np.ndarray, *, store: bool = True,
                  ref: np.ndarray | None = None, names: tuple[str, str] = ("f", "omega")
                  ) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -349,8 +396,11 @@ def run_channels(ch: Channels, f: np.ndarray, omega: np.ndarray, *, store: bool 
     refa = np.ascontiguousarray(ref, dtype=float) if do_acc else np.zeros((1, 6))
     acc = np.zeros((Bn, 6))
     bad = np.zeros(Bn, dtype=np.int64)
-    _kernel(xf, xw, ch.phi, ch.gam, ch.c, ch.d, ch.xi0, ch.rest, ch.thr, ch.mode, store, out,
-            refa, do_acc, acc, bad)
+    if do_acc and not store and ch.mode == 0 and _same_model_per_group(ch):
+        _sq_err_kernel(xf, xw, ch.phi, ch.gam, ch.c, ch.d, ch.xi0, refa, acc, bad)
+    else:
+        _kernel(xf, xw, ch.phi, ch.gam, ch.c, ch.d, ch.xi0, ch.rest, ch.thr, ch.mode, store,
+                out, refa, do_acc, acc, bad)
     if bad.any():
         raise InputError(_first_nonfinite(names, f, omega))
     return (out.reshape(lead + (N, 6)) if store else None,

@@ -202,23 +202,23 @@ def _kernel(f, w, g, dt, hp_Phi, hp_Gam, hp_C, hp_D, hp_X0, lp_Phi, lp_Gam, lp_C
             # --- kinematic prediction of the cues at the reference point
             if do_rec:
                 a0, a1, a2 = yS[0, 2], yS[1, 2], yS[2, 2] - g
-                rec[b, k, 18] = l00 * a0 + l10 * a1 + l20 * a2  # L_IS(beta)^T (S'' - g)
-                rec[b, k, 19] = l01 * a0 + l11 * a1 + l21 * a2
-                rec[b, k, 20] = l02 * a0 + l12 * a1 + l22 * a2
-                rec[b, k, 21] = betad[0] - st * betad[2]  # T_S(beta)^-1 beta'
-                rec[b, k, 22] = cf * betad[1] + sf * ctt * betad[2]
-                rec[b, k, 23] = -sf * betad[1] + cf * ctt * betad[2]
+                rec[b, 18, k] = l00 * a0 + l10 * a1 + l20 * a2  # L_IS(beta)^T (S'' - g)
+                rec[b, 19, k] = l01 * a0 + l11 * a1 + l21 * a2
+                rec[b, 20, k] = l02 * a0 + l12 * a1 + l22 * a2
+                rec[b, 21, k] = betad[0] - st * betad[2]  # T_S(beta)^-1 beta'
+                rec[b, 22, k] = cf * betad[1] + sf * ctt * betad[2]
+                rec[b, 23, k] = -sf * betad[1] + cf * ctt * betad[2]
                 for i in range(3):
-                    rec[b, k, i] = yS[i, 0]
-                    rec[b, k, 3 + i] = yS[i, 1]
-                    rec[b, k, 6 + i] = yS[i, 2]
-                    rec[b, k, 9 + i] = beta[i]
-                    rec[b, k, 12 + i] = betad[i]
+                    rec[b, i, k] = yS[i, 0]
+                    rec[b, 3 + i, k] = yS[i, 1]
+                    rec[b, 6 + i, k] = yS[i, 2]
+                    rec[b, 9 + i, k] = beta[i]
+                    rec[b, 12 + i, k] = betad[i]
                 for a in range(2):
-                    rec[b, k, 24 + a] = target[a]
-                    rec[b, k, 26 + a] = tilt[a]
-                    rec[b, k, 29 + a] = fl[a]
-                rec[b, k, 28] = 1.0 if limited else 0.0
+                    rec[b, 24 + a, k] = target[a]
+                    rec[b, 26 + a, k] = tilt[a]
+                    rec[b, 29 + a, k] = fl[a]
+                rec[b, 28, k] = 1.0 if limited else 0.0
             # --- envelope (S_I, beta_S extremes; |velocity|, |acceleration|)
             for i in range(3):
                 v = yS[i, 0]
@@ -261,19 +261,19 @@ def _kernel(f, w, g, dt, hp_Phi, hp_Gam, hp_C, hp_D, hp_X0, lp_Phi, lp_Gam, lp_C
                     if k == 1:
                         bdd = (betad[i] - bd1[i]) / dt
                         if do_rec:
-                            rec[b, 0, 15 + i] = bdd
+                            rec[b, 15 + i, 0] = bdd
                         if abs(bdd) > env[b, 3, 3 + i]:
                             env[b, 3, 3 + i] = abs(bdd)
                     if k >= 2:
                         bdd = (betad[i] - bd2[i]) / (2.0 * dt)
                         if do_rec:
-                            rec[b, k - 1, 15 + i] = bdd
+                            rec[b, 15 + i, k - 1] = bdd
                         if abs(bdd) > env[b, 3, 3 + i]:
                             env[b, 3, 3 + i] = abs(bdd)
                     if k == N - 1:
                         bdd = (betad[i] - bd1[i]) / dt
                         if do_rec:
-                            rec[b, k, 15 + i] = bdd
+                            rec[b, 15 + i, k] = bdd
                         if abs(bdd) > env[b, 3, 3 + i]:
                             env[b, 3, 3 + i] = abs(bdd)
             for i in range(3):
@@ -282,7 +282,7 @@ def _kernel(f, w, g, dt, hp_Phi, hp_Gam, hp_C, hp_D, hp_X0, lp_Phi, lp_Gam, lp_C
         if N == 1:
             for i in range(3):
                 if do_rec:
-                    rec[b, 0, 15 + i] = 0.0
+                    rec[b, 15 + i, 0] = 0.0
                 env[b, 3, 3 + i] = 0.0
 
 
@@ -417,7 +417,9 @@ def _joints(legs) -> tuple[np.ndarray, np.ndarray]:
 
 def _call(f, w, bank, g, tilt, B, record, legs=None):
     N = f.shape[1]
-    rec = np.zeros((B, N, NCH)) if record else np.zeros((1, 1, NCH))
+    # channel-major (B, NCH, N): every channel of a set is contiguous in time, which is how
+    # the consumers (perception filters, VMPE, PSD, logging) stream through it
+    rec = np.zeros((B, NCH, N)) if record else np.zeros((1, NCH, 1))
     env = np.zeros((B, 4, 6))
     nlim = np.zeros(B, dtype=np.int64)
     if legs is None:
@@ -454,7 +456,7 @@ def run(f_AA, omega_AA, dt: float, motion_sets, *, hold: str = "foh", tilt: str 
     rec, env, nlim = _call(f, w, bank, g, tilt, B, True)
     single = B == 1 and (isinstance(motion_sets, MotionSet) and np.ndim(f_AA) == 2)
     sl = (lambda a: a[0]) if single else (lambda a: a)
-    chans = {k: sl(rec[..., a:b]) for k, (a, b) in _CH.items()}
+    chans = {k: sl(rec[:, a:b, :].transpose(0, 2, 1)) for k, (a, b) in _CH.items()}
     chans["tilt_limited"] = chans["tilt_limited"][..., 0] > 0.5
     t = np.arange(f.shape[1]) * dt
     return CWAResult(t=t, names=names, **chans,

@@ -179,3 +179,33 @@ def test_bad_inputs():
     w2[7, 0] = np.inf
     with pytest.raises(InputError, match="omega_A"):
         vmpe(f, w2, f, w, dt)
+
+
+def test_fast_path_is_bit_equal_to_general_kernel(runs, demo):
+    """The VMPE hot path (``_sq_err_kernel``) and the general kernel give the same sums bit
+    for bit, on the channel-major views ``cwa.run`` returns and on contiguous copies."""
+    ch = P.channels(demo.dt)
+    pA, _ = P.run_channels(ch, demo.f_AA, demo.omega_AA)
+    ref = np.ascontiguousarray(pA)
+    for f_S, w_S in ((runs.f_SS, runs.omega_SS),
+                     (np.ascontiguousarray(runs.f_SS), np.ascontiguousarray(runs.omega_SS))):
+        B = f_S.shape[0]
+        fast, slow = np.zeros((B, 6)), np.zeros((B, 6))
+        bad = np.zeros(B, dtype=np.int64)
+        P._sq_err_kernel(f_S, w_S, ch.phi, ch.gam, ch.c, ch.d, ch.xi0, ref, fast, bad)
+        P._kernel(f_S, w_S, ch.phi, ch.gam, ch.c, ch.d, ch.xi0, ch.rest, ch.thr, ch.mode,
+                  False, np.empty((1, 1, 6)), ref, True, slow, bad)
+        assert not bad.any()
+        assert np.array_equal(fast, slow)
+        assert np.all(fast[1:] > 0)
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("axis", [0, 2, 3, 5])
+def test_fast_path_flags_non_finite(value, axis):
+    f, w, dt = synthetic(N=200)
+    fS, wS = np.stack([f, f, f]), np.stack([w, w, w])
+    (fS if axis < 3 else wS)[2, 123, axis % 3] = value
+    name = "f_S" if axis < 3 else "omega_S"
+    with pytest.raises(InputError, match=rf"{name}\[record 2, sample 123, axis {axis % 3}\]"):
+        vmpe(f, w, fS, wS, dt)
