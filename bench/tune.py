@@ -113,7 +113,10 @@ def make_problem(records: Sequence[Record], base: str | MotionSet = "ST",
                  group: str = "all", unify: bool = False) -> TuneProblem:
     base_ms = cwa.load(base) if isinstance(base, str) else base
     base_ms = fixed_from_c(base_ms, cwa.load("C"))
-    return TuneProblem(base_ms, genes_for(group, unify), records, leg_limits())
+    # the bench resamples the CWA's poses with a not-a-knot cubic spline (bench.drive.resample)
+    # and its safety shell limits that command's acceleration: the tuner checks the same one
+    return TuneProblem(base_ms, genes_for(group, unify), records, leg_limits(),
+                       acceleration="spline")
 
 
 # --- envelope and VMPE of given sets over records ------------------------------------------
@@ -151,8 +154,9 @@ def spread(sets: Sequence[MotionSet], records: Sequence[Record]) -> dict:
     legs = leg_limits()
     out = {"records": [r.name for r in records], "sets": {}}
     for ms in sets:
-        prob = TuneProblem(ms, (), records, legs)
-        per = [TuneProblem(ms, (), [r], legs).evaluate(np.zeros((1, 0))) for r in records]
+        prob = TuneProblem(ms, (), records, legs, acceleration="spline")
+        per = [TuneProblem(ms, (), [r], legs, acceleration="spline").evaluate(np.zeros((1, 0)))
+               for r in records]
         kinds = {}
         for k in KINDS:
             names = LEG_NAMES if k.startswith("leg") else DOFS
@@ -254,9 +258,10 @@ def run_tune(data: Sequence[str | Path], base: str = "ST", group: str = "all",
     ``bench_check``: re-run the best set through the CWA, the safety shell and the MuJoCo
     bench (``bench.run.bench_run``) on every tuning record and report its limit events
     (thesis Fig. 4.9: the tuning succeeds only if the envelope stays within the limits). The
-    optimiser's envelope is the CWA demand at the record's rate; the bench runs at 1 ms, where
-    e.g. the roll-rate step at the release of the tilt-rate limiter is a larger acceleration
-    than its 50 Hz finite difference, so the two can disagree at the edge.
+    optimiser's envelope is the CWA demand at the record's rate with the acceleration of the
+    cubic spline the bench interpolates it with (``make_problem``); before that it used the
+    CWA's finite difference, which at the release of the tilt-rate limiter is 2-3x below the
+    spline's, and a tuned TRA set raised three pose-limit events in the shell at SS4.
     """
     if group not in TAGS:
         raise InputError(f"--tune must be one of {', '.join(TAGS)}, got {group!r}")

@@ -20,7 +20,11 @@ The tuning problem (thesis sec. 3.3, 4.3; Tables 4.5-4.7)
   (S = 0.6, Table 4.5) and the variance factors of Table 4.4. ``max(Limits)`` of eq. 4.1 is the
   largest used fraction of any limit over all flight-data records: every Table 2.5 excursion,
   velocity and acceleration limit, each leg's stroke (from neutral, as
-  ``bench.envelope.leg_usage``) and each leg's speed limit.
+  ``bench.envelope.leg_usage``) and each leg's speed limit. The acceleration is either the
+  CWA's own (``acceleration="cwa"``) or, ``"spline"``, the peak acceleration of the cubic
+  spline through the pose samples (``cwa.spline``), which is what a driver that interpolates
+  the demand that way executes: the bench's tuning problems use it, since at the release of
+  the tilt-rate limiter the spline's roll acceleration is 2-3x the CWA's finite difference.
 * Feasibility (sec. 4.3.1: "only the chromosomes that did not violate any limits of the motion
   envelope are able to reproduce"): that largest fraction <= 1.
 * The envelope of the whole population is computed in one batched CWA pass per record
@@ -226,6 +230,10 @@ class LegLimits:
 
 
 KINDS = ("excursion", "velocity", "acceleration", "leg_stroke", "leg_velocity")
+# the acceleration the envelope checks: "cwa" = the CWA's own (analytic S_I'', central
+# difference of beta_S'), "spline" = the peak of the not-a-knot cubic spline through the pose
+# samples (cwa.spline), the command of a driver that cubic-interpolates the demand
+ACCELERATIONS = ("cwa", "spline")
 
 
 @dataclass(frozen=True)
@@ -256,9 +264,14 @@ class TuneProblem:
 
     def __init__(self, base: MotionSet, genes: Sequence[Gene], records: Sequence[Record],
                  legs: LegLimits | None = None, *, S: float = SAFETY_MARGIN,
-                 variance: bool = True, tilt: str = "exact", limits: DofLimits | None = None):
+                 variance: bool = True, tilt: str = "exact", limits: DofLimits | None = None,
+                 acceleration: str = "cwa"):
         if not records:
             raise InputError("tuning needs at least one flight-data record")
+        if acceleration not in ACCELERATIONS:
+            raise InputError(f"acceleration must be one of {ACCELERATIONS}, got "
+                             f"{acceleration!r}")
+        self.acceleration = acceleration
         self.base = base
         self.genes = tuple(genes)
         self.records = tuple(records)
@@ -314,8 +327,11 @@ class TuneProblem:
             # BLAS threads compete for the cores)
             if r.dt not in banks:
                 banks[r.dt] = discretize_bank(p, r.dt, "foh")
-            env = envelope(r.f_AA, r.omega_AA, r.dt, banks[r.dt], tilt=self.tilt, legs=legs)
-            fr = envelope_fractions(env.pos_max, env.pos_min, env.vel_absmax, env.acc_absmax,
+            spline = self.acceleration == "spline"
+            env = envelope(r.f_AA, r.omega_AA, r.dt, banks[r.dt], tilt=self.tilt, legs=legs,
+                           spline=spline)
+            acc = env.acc_spline_absmax if spline else env.acc_absmax
+            fr = envelope_fractions(env.pos_max, env.pos_min, env.vel_absmax, acc,
                                     self.limits)
             for k in ("excursion", "velocity", "acceleration"):
                 frac[k] = np.maximum(frac[k], fr[k])

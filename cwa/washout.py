@@ -41,6 +41,7 @@ from .filters import DiscreteBank, discretize_bank
 from .frames import G0
 from .limits import DofLimits, aves_limits, envelope_fractions
 from .motion_set import MotionSet, ParamArrays, stack
+from .spline import peak_acc_1d
 
 TILT_MODES = ("exact", "small")
 MIN_RATE_HZ, MAX_RATE_HZ = 20.0, 10_000.0
@@ -72,7 +73,7 @@ def _hp_step(m, bp, u, xi, xn, hp_Phi, hp_Gam, hp_C, hp_D, y):  # pragma: no cov
 @njit(cache=True, nogil=True)
 def _kernel(f, w, g, dt, hp_Phi, hp_Gam, hp_C, hp_D, hp_X0, lp_Phi, lp_Gam, lp_C, lp_D,
             lp_X0, rate, exact, do_rec, rec, env, nlim, do_legs, Bj, Pj,
-            legenv):  # pragma: no cover - compiled
+            legenv, do_spl, spl):  # pragma: no cover - compiled
     Bi, N = f.shape[0], f.shape[1]
     Bp = hp_Phi.shape[0]
     B = max(Bi, Bp)
@@ -94,6 +95,10 @@ def _kernel(f, w, g, dt, hp_Phi, hp_Gam, hp_C, hp_D, hp_X0, lp_Phi, lp_Gam, lp_C
     fl = np.zeros(2)
     fld = np.zeros(2)
     Lprev = np.zeros(6)
+    # one set's pose samples, kept only for the cubic-spline peak acceleration
+    ps = np.empty((6, N if do_spl else 1))
+    scp = np.empty(N if do_spl else 1)
+    sd = np.empty(N if do_spl else 1)
     for b in range(B):
         bi = b if Bi > 1 else 0
         bp = b if Bp > 1 else 0
@@ -219,6 +224,10 @@ def _kernel(f, w, g, dt, hp_Phi, hp_Gam, hp_C, hp_D, hp_X0, lp_Phi, lp_Gam, lp_C
                     rec[b, 26 + a, k] = tilt[a]
                     rec[b, 29 + a, k] = fl[a]
                 rec[b, 28, k] = 1.0 if limited else 0.0
+            if do_spl:
+                for i in range(3):
+                    ps[i, k] = yS[i, 0]
+                    ps[3 + i, k] = beta[i]
             # --- envelope (S_I, beta_S extremes; |velocity|, |acceleration|)
             for i in range(3):
                 v = yS[i, 0]
@@ -284,6 +293,9 @@ def _kernel(f, w, g, dt, hp_Phi, hp_Gam, hp_C, hp_D, hp_X0, lp_Phi, lp_Gam, lp_C
                 if do_rec:
                     rec[b, 15 + i, 0] = 0.0
                 env[b, 3, 3 + i] = 0.0
+        if do_spl:
+            for m in range(6):
+                spl[b, m] = peak_acc_1d(ps[m], dt, scp, sd)
 
 
 @dataclass(frozen=True)
@@ -332,6 +344,9 @@ class Envelope:
     leg_max: np.ndarray | None = None
     leg_min: np.ndarray | None = None
     leg_vel_absmax: np.ndarray | None = None
+    # optional (``envelope(..., spline=True)``): peak |acceleration| of the cubic-spline
+    # interpolant of the pose samples (cwa.spline), (B, 6) in DOFS order; None if not asked
+    acc_spline_absmax: np.ndarray | None = None
 
     def fractions(self, limits: DofLimits | None = None) -> dict[str, np.ndarray]:
         """Used fraction of each AVES limit (Table 2.5): excursion, velocity, acceleration."""
@@ -415,7 +430,7 @@ def _joints(legs) -> tuple[np.ndarray, np.ndarray]:
     return Bj, Pj
 
 
-def _call(f, w, bank, g, tilt, B, record, legs=None):
+def _call(f, w, bank, g, tilt, B, record, legs=None, spline=False):
     N = f.shape[1]
     # channel-major (B, NCH, N): every channel of a set is contiguous in time, which is how
     # the consumers (perception filters, VMPE, PSD, logging) stream through it
@@ -428,13 +443,12 @@ def _call(f, w, bank, g, tilt, B, record, legs=None):
     else:
         Bj, Pj = _joints(legs)
         legenv = np.zeros((B, 3, 6))
+    spl = np.zeros((B, 6) if spline else (1, 6))
     _kernel(f, w, float(g), float(bank.dt), bank.hp_Phi, bank.hp_Gam, bank.hp_C, bank.hp_D,
             bank.hp_X0, bank.lp_Phi, bank.lp_Gam, bank.lp_C, bank.lp_D, bank.lp_X0,
             bank.tilt_rate_limit, tilt == "exact", record, rec, env, nlim, legs is not None,
-            Bj, Pj, legenv)
-    if legs is None:
-        return rec, env, nlim
-    return rec, env, nlim, legenv
+            Bj, Pj, legenv, spline, spl)
+    return rec, env, nlim, (legenv if legs is not None else None), (spl if spline else None)
 
 
 def run(f_AA, omega_AA, dt: float, motion_sets, *, hold: str = "foh", tilt: str = "exact",
@@ -453,7 +467,7 @@ def run(f_AA, omega_AA, dt: float, motion_sets, *, hold: str = "foh", tilt: str 
     tilt : "exact" (eq. 2.11, default) or "small" (eq. 2.13).
     """
     f, w, bank, B, names = _prepare(f_AA, omega_AA, dt, motion_sets, hold, tilt, g)
-    rec, env, nlim = _call(f, w, bank, g, tilt, B, True)
+    rec, env, nlim, _, _ = _call(f, w, bank, g, tilt, B, True)
     single = B == 1 and (isinstance(motion_sets, MotionSet) and np.ndim(f_AA) == 2)
     sl = (lambda a: a[0]) if single else (lambda a: a)
     chans = {k: sl(rec[:, a:b, :].transpose(0, 2, 1)) for k, (a, b) in _CH.items()}
@@ -464,7 +478,7 @@ def run(f_AA, omega_AA, dt: float, motion_sets, *, hold: str = "foh", tilt: str 
 
 
 def envelope(f_AA, omega_AA, dt: float, motion_sets, *, hold: str = "foh",
-             tilt: str = "exact", g: float = G0, legs=None) -> Envelope:
+             tilt: str = "exact", g: float = G0, legs=None, spline: bool = False) -> Envelope:
     """Only the per-set motion envelope: no per-sample output is stored (for tuning).
 
     ``legs``: optionally a pair ``(B_j, P_j)`` of (6, 3) arrays [m], the base joints in the
@@ -473,13 +487,18 @@ def envelope(f_AA, omega_AA, dt: float, motion_sets, *, hold: str = "foh",
     does not import bench). Then every sample's six leg lengths
     ``|S_I + L_IS(beta_S) P_j - B_j|`` are computed in the same pass and the envelope carries
     ``leg_max``/``leg_min`` [m] and ``leg_vel_absmax`` [m/s] (backward difference of the
-    length, one sample behind), each (B, 6). Without ``legs`` the pass and its outputs are
-    exactly those of before (the leg code is skipped).
+    length, one sample behind), each (B, 6).
+
+    ``spline``: also the peak acceleration of the not-a-knot cubic spline through each set's
+    pose samples (``cwa.spline``: what a driver that cubic-interpolates the demand executes),
+    ``acc_spline_absmax`` (B, 6) [m/s^2, rad/s^2]; one set's (6, N) poses are kept at a time.
+
+    Without ``legs`` and ``spline`` the pass and its outputs are exactly those of before (the
+    extra code is skipped).
     """
     f, w, bank, B, names = _prepare(f_AA, omega_AA, dt, motion_sets, hold, tilt, g)
-    if legs is None:
-        _, env, nlim = _call(f, w, bank, g, tilt, B, False)
-        return Envelope(names, env[:, 0], env[:, 1], env[:, 2], env[:, 3], nlim)
-    _, env, nlim, le = _call(f, w, bank, g, tilt, B, False, legs)
+    _, env, nlim, le, spl = _call(f, w, bank, g, tilt, B, False, legs, spline)
+    legs_out = {} if le is None else {"leg_max": le[:, 0], "leg_min": le[:, 1],
+                                      "leg_vel_absmax": le[:, 2]}
     return Envelope(names, env[:, 0], env[:, 1], env[:, 2], env[:, 3], nlim,
-                    leg_max=le[:, 0], leg_min=le[:, 1], leg_vel_absmax=le[:, 2])
+                    acc_spline_absmax=spl, **legs_out)

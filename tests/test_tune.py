@@ -22,6 +22,7 @@ from cwa.tune import (
     Evaluation,
     GAConfig,
     Gene,
+    TuneProblem,
     cma_es,
     de,
     ga,
@@ -190,6 +191,31 @@ def test_reported_best_set_is_feasible_on_the_bench(tuned, records):
         assert s["limit_events"] == 0, (path, s["envelope"]["limit_events_by_kind"])
         assert s["envelope"]["max_dof_fraction"] <= 1.0
         assert s["envelope"]["max_leg_usage"] <= 1.0
+
+
+# the best TRA set of a full GA run (500 chromosomes, seed 1) while the tuner still checked
+# the CWA's own finite-difference acceleration: an input here, not an expected output
+TRA_OF_THE_CWA_ACCELERATION = {
+    "K_HPx": 0.7125, "omega_HPx": 0.13, "K_HPy": 0.5375, "omega_HPy": 0.19, "K_HPz": 0.275,
+    "omega_HPz": 0.59, "K_LPx": 0.1375, "omega_LPx": 8.52, "K_LPy": 0.79375, "omega_LPy": 7.16}
+
+
+def test_tuner_acceleration_is_the_one_the_bench_executes(records):
+    """At the release of the tilt-rate limiter the CWA's finite difference (0.58 of the roll
+    limit here) misses the acceleration of the cubic spline the bench interpolates the poses
+    with (1.4x the limit). The tuner's problem uses the spline's, so this set is infeasible
+    for it -- and the bench agrees: its shell has to limit the pose at SS4."""
+    from bench.run import bench_run
+
+    prob = make_problem(records, "ST", "translational")
+    x = np.array([TRA_OF_THE_CWA_ACCELERATION[n] for n in prob.names])
+    ev = prob.evaluate(x[None])
+    assert not ev.feasible[0] and ev.fractions["acceleration"][0, 3] > 1.0  # roll
+    old = TuneProblem(prob.base, prob.genes, records, prob.legs, acceleration="cwa")
+    ev_old = old.evaluate(x[None])
+    assert ev_old.feasible[0] and ev_old.fractions["acceleration"][0, 3] < 0.7
+    s = bench_run(read_flight_data(DEFAULT_DATA[2]), prob.motion_set(x, "TRA-cwa-acc")).summary
+    assert s["envelope"]["limit_events_by_kind"]["shell_pose_limit"] > 0
 
 
 def test_leg_limits_from_geometry():
