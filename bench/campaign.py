@@ -74,10 +74,13 @@ def run_campaign(sets: Sequence[str] = TABLE_3_5_SETS,
                  sea_states: Sequence[int] = TABLE_3_5_SEA_STATES, seed: int = 1,
                  progress: Callable[[str], None] | None = None) -> Campaign:
     """Run every cell (nothing is written here)."""
+    import numpy as np
+
     from cwa.fitness import fitness
 
     from .run import bench_run
     from .scenario import SEA_STATES, superslide
+    from .tune import record_of, set_problem
 
     if not sets:
         raise InputError("--sets: no motion set given")
@@ -101,7 +104,10 @@ def run_campaign(sets: Sequence[str] = TABLE_3_5_SETS,
                 progress(f"[{i}/{n}] {ms.name} at sea state {ss}")
             r = bench_run(records[ss], ms)
             s = r.summary
-            mf = float(r.cwa.envelope.max_fraction()[0])
+            # the tuner's envelope (Table 2.5 with the bench command's acceleration, legs), so
+            # that a tuned set's cell fitness is the one tune.json reports
+            mf = float(set_problem(ms, [record_of(records[ss])]).evaluate(
+                np.zeros((1, 0))).max_fraction[0])
             fit = fitness(ms, max_fraction=mf)
             env = s["envelope"]
             cells.append({
@@ -128,7 +134,8 @@ def run_campaign(sets: Sequence[str] = TABLE_3_5_SETS,
             "vmpe_norm": "eq. 4.7 of the bench-measured cues (no motion = 1)",
             "vmpe_norm_predicted": "eq. 4.7 of the CWA's kinematic prediction",
             "fitness": "eqs 2.15-2.19 (K1 1, K2 10, K3 10), eq. 4.1 with S 0.6 on this cell's "
-                       "predicted envelope, Table 4.4",
+                       "predicted envelope as the tuner checks it (Table 2.5 with the cubic-"
+                       "spline command's acceleration, leg stroke and speed), Table 4.4",
             "max_dof_fraction": "largest used fraction of any Table 2.5 limit (CWA demand)",
             "max_leg_usage": "largest measured leg-stroke usage from neutral (1 = end)",
             "limit_events": "separate intervals beyond a DoF, leg, speed or force limit",

@@ -3,9 +3,11 @@
 Thesis sec. 2.3.2 (eqs 2.15-2.19, K of eq. 4.2) and sec. 4.3.1 (eq. 4.1 with S = 0.6 of
 Table 4.5, variance factors of Table 4.4); the definitions and choices are in
 ``cwa/fitness.py``. The safety-margin step needs the motion envelope of real input: with
-``--data`` flight-data CSVs the envelope comes from ``cwa.envelope`` over each file and the
-largest used fraction of any Table 2.5 limit over all files enters eq. 4.1; without ``--data``
-the step is reported as not applied.
+``--data`` flight-data files the envelope of each file is the tuner's (``bench.tune.
+set_problem``, as ``hexbench tune`` checks it: every Table 2.5 excursion, velocity and
+acceleration limit -- the acceleration of the bench's cubic-spline command -- and each leg's
+stroke and speed), and the largest used fraction over all files enters eq. 4.1, so a tuned
+set scores here what tune.json reports; without ``--data`` the step is not applied.
 """
 
 from __future__ import annotations
@@ -21,25 +23,34 @@ from bench.cli import MotionSetOpt, handles_input_errors
 def fitness_report(motion_set: str, data: list[Path] | None, variance: bool,
                    response: str) -> dict:
     """The fitness.json content (SPEC sec. 4 schema plus the penalty steps and envelope)."""
+    import numpy as np
+
     import cwa
     from bench.flightdata import read_flight_data
+    from bench.tune import LEG_NAMES, leg_limits, record_of, set_problem
     from cwa.fitness import fitness
     from cwa.limits import DOFS
 
     ms = cwa.load(motion_set)
     per_file = []
     max_fraction = None
+    legs = leg_limits()
     for path in data or []:
         fd = read_flight_data(path)
-        env = cwa.envelope(fd.f_AA, fd.omega_AA, fd.dt, ms)
-        fr = env.fractions()
-        mf = float(env.max_fraction()[0])
-        worst = max(((kind, DOFS[i], float(fr[kind][0, i])) for kind in fr
-                     for i in range(len(DOFS))), key=lambda x: x[2])
+        ev = set_problem(ms, [record_of(fd)], legs).evaluate(np.zeros((1, 0)))
+        fr = ev.fractions
+        mf = float(ev.max_fraction[0])
+
+        def names(kind):
+            return LEG_NAMES if kind.startswith("leg") else DOFS
+
+        worst = max(((kind, names(kind)[i], float(fr[kind][0, i])) for kind in fr
+                     for i in range(6)), key=lambda x: x[2])
         per_file.append({"file": str(path), "max_fraction": mf,
                          "worst_limit": f"{worst[1]} {worst[0]}",
                          "fractions": {kind: {d: float(fr[kind][0, i])
-                                              for i, d in enumerate(DOFS)} for kind in fr}})
+                                              for i, d in enumerate(names(kind))}
+                                       for kind in fr}})
         max_fraction = mf if max_fraction is None else max(max_fraction, mf)
     fit = fitness(ms, max_fraction=max_fraction, variance=variance, response=response)
     out = fit.to_dict()

@@ -109,6 +109,14 @@ def scenario_records(sea_states=ROBUSTNESS_SEA_STATES, seeds=ROBUSTNESS_SEEDS,
     return [record_of(superslide(ss, sd, rate_hz).fd) for ss in sea_states for sd in seeds]
 
 
+def set_problem(ms: MotionSet, records: Sequence[Record], legs: LegLimits | None = None
+                ) -> TuneProblem:
+    """The tuner's objective for one fixed set (no genes): its ``evaluate(np.zeros((1, 0)))``
+    gives the envelope fractions, max fraction and fitness that ``hexbench tune`` would report
+    for it (used by ``hexbench fitness --data``, the campaign and the robustness spread)."""
+    return TuneProblem(ms, (), records, legs or leg_limits(), acceleration="spline")
+
+
 def make_problem(records: Sequence[Record], base: str | MotionSet = "ST",
                  group: str = "all", unify: bool = False) -> TuneProblem:
     base_ms = cwa.load(base) if isinstance(base, str) else base
@@ -154,9 +162,8 @@ def spread(sets: Sequence[MotionSet], records: Sequence[Record]) -> dict:
     legs = leg_limits()
     out = {"records": [r.name for r in records], "sets": {}}
     for ms in sets:
-        prob = TuneProblem(ms, (), records, legs, acceleration="spline")
-        per = [TuneProblem(ms, (), [r], legs, acceleration="spline").evaluate(np.zeros((1, 0)))
-               for r in records]
+        prob = set_problem(ms, records, legs)
+        per = [set_problem(ms, [r], legs).evaluate(np.zeros((1, 0))) for r in records]
         kinds = {}
         for k in KINDS:
             names = LEG_NAMES if k.startswith("leg") else DOFS

@@ -6,7 +6,8 @@ one-by-one loop; a full TRA/ROT/OP reproduction < 10 min).
    batched objective (one compiled CWA pass for the whole population, fitness vectorised)
    plus the GA's selection and breeding, timed.
 2. Baseline measured in the same run: the same 500 candidates evaluated one by one, each
-   with its own ``cwa.envelope(..., legs=...)`` and ``cwa.fitness.fitness`` call.
+   with its own ``cwa.envelope(..., legs=..., spline=True)`` and ``cwa.fitness.fitness``
+   call (the spline: the tuner checks the acceleration of the bench's cubic-spline command).
 3. The full reproduction: TRA, ROT and OP by the GA (500 chromosomes, at most 100
    generations, convergence window 15) from ST on the three shipped superslide records,
    timed (skip with --quick).
@@ -47,6 +48,7 @@ import cwa  # noqa: E402
 from bench.flightdata import read_flight_data  # noqa: E402
 from bench.tune import DEFAULT_DATA, THESIS_TABLE_4_8, make_problem, read_records  # noqa: E402
 from cwa.fitness import fitness  # noqa: E402
+from cwa.limits import aves_limits, envelope_fractions  # noqa: E402
 from cwa.tune import Evaluation, GAConfig, ga, optimise  # noqa: E402
 
 
@@ -90,12 +92,13 @@ def one_generation() -> tuple[float, float]:
     base = prob.base
     sets = [prob.motion_set(x, f"c{i}") for i, x in enumerate(X)]
     legs = (prob.legs.base_joints, prob.legs.platform_joints)
-    cwa.envelope(fd.f_AA, fd.omega_AA, fd.dt, base, legs=legs)
+    cwa.envelope(fd.f_AA, fd.omega_AA, fd.dt, base, legs=legs, spline=True)
     t0 = time.perf_counter()
     F1 = np.empty(500)
     for i, ms in enumerate(sets):
-        env = cwa.envelope(fd.f_AA, fd.omega_AA, fd.dt, ms, legs=legs)
-        fr = env.fractions()
+        env = cwa.envelope(fd.f_AA, fd.omega_AA, fd.dt, ms, legs=legs, spline=True)
+        fr = envelope_fractions(env.pos_max, env.pos_min, env.vel_absmax,
+                                env.acc_spline_absmax, aves_limits())
         stroke = prob.legs.stroke_usage(env.leg_max, env.leg_min)
         mf = max(float(np.max([fr[k] for k in fr])), float(stroke.max()),
                  float((env.leg_vel_absmax / prob.legs.v_max).max()))

@@ -287,7 +287,20 @@ def test_cli_fitness_with_data_applies_margin(tmp_path):
     assert r.exit_code == 0, r.stderr
     d = json.loads(r.stdout)
     fd = read_csv(DEMO_INPUT)
-    mf = float(cwa.envelope(fd.f_AA, fd.omega_AA, fd.dt, cwa.load("OP")).max_fraction()[0])
+    # the tuner's envelope: Table 2.5 with the cubic-spline command's acceleration, and legs
+    from bench.geometry import default_geometry
+    from cwa.limits import aves_limits, envelope_fractions
+
+    g = default_geometry()
+    env = cwa.envelope(fd.f_AA, fd.omega_AA, fd.dt, cwa.load("OP"), legs=g.joints(),
+                       spline=True)
+    fr = envelope_fractions(env.pos_max, env.pos_min, env.vel_absmax, env.acc_spline_absmax,
+                            aves_limits())
+    L0 = g.neutral_leg_lengths()
+    stroke = np.maximum((env.leg_max - L0) / (g.leg_max_m - L0),
+                        (L0 - env.leg_min) / (L0 - g.leg_min_m))
+    mf = max(max(float(v.max()) for v in fr.values()), float(stroke.max()),
+             float((env.leg_vel_absmax / g.leg_velocity_max_m_s).max()))
     sm = d["safety_margin"]
     assert sm["applied"] and sm["max_fraction"] == pytest.approx(mf, rel=1e-12)
     assert sm["factor"] == pytest.approx(min(1.0, (0.6 / mf) ** 2), rel=1e-12)
