@@ -16,9 +16,12 @@ Defaults (our choices, stated):
 Findings (Dec 2026, seed 1 unless stated, default data, 500 chromosomes, at most 100
 generations; DE/CMA with the GA's worst-case budget of 50 000 evaluations):
 
-* Fitness reached (Table 4.8 in brackets; ST here 5.537 [6.38]): TRA GA 14.78, DE 14.82,
-  CMA 14.84 [6.67]; ROT GA 14.48, DE 14.49, CMA 14.49 [14.82]; OP GA 24.21, DE 25.15,
-  CMA 24.03 [13.98]. ROT agrees within 2.3 %. TRA and OP do not: on the superslide records
+* Fitness reached (Table 4.8 in brackets; ST here 5.537 [6.38]) with the bench command's
+  acceleration in the constraint (``make_problem``): TRA GA 14.29, DE 14.80, CMA 13.84
+  [6.67]; ROT GA 14.48, DE 14.49, CMA 14.49 [14.82]; OP GA 24.56, DE 25.36, CMA 24.03
+  [13.98]. (With the CWA's finite-difference acceleration, before: TRA 14.78 / 14.82 / 14.84,
+  OP 24.21 / 25.15 / 24.03; that TRA set was not feasible on the bench.) ROT agrees within
+  2.3 %. TRA and OP do not: on the superslide records
   the translational envelope is far from binding (surge and heave are hardly excited), so
   every optimiser lowers omega_HPx,y,z towards the 0.10 rad/s bound and raises K; the thesis'
   sets are the GA's output after a manual retuning (sec. 4.3.3) on flight data we do not have.

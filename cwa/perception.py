@@ -219,10 +219,10 @@ def _kernel(xf, xw, phi, gam, cc, dd, xi0, rest, thr, mode, store, out, ref, do_
     record b holds a non-finite input (checked here, in the one pass, not by a separate scan).
 
     One arithmetic path for every use, so equal inputs give bit-equal outputs (identical
-    signals score exactly 0, the no-motion set exactly 1). Time is the outer loop and the six
-    channels the inner one: a single pass over each record (usually a strided view into the
-    CWA's wide output, where f_SS and omega_SS share cache lines) and six independent
-    recursions side by side."""
+    signals score exactly 0, the no-motion set exactly 1; ``_sq_err_kernel``, the hot path
+    for accumulation without thresholds, repeats the same expressions and is tested bit-equal).
+    Time is the outer loop and the six channels the inner one: six independent recursions
+    side by side in one pass over each record."""
     B, N = xf.shape[0], xf.shape[1]
     z1 = np.empty(6)
     z2 = np.empty(6)
