@@ -13,6 +13,7 @@ import os
 import time
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+os.environ.setdefault("HEXBENCH_THREADS", "1")  # one thread: the one-core figures
 
 import numpy as np  # noqa: E402
 from common import candidates  # noqa: E402

@@ -9,7 +9,10 @@
   scipy formulation (exact foh coefficients, ``scipy.signal.lfilter`` per record, numpy RMSE
   and normalisation): the loop one writes without the library. Target: batch >= 20x that
   loop. Also printed, (a): a per-set loop of the library's own call, which shows what
-  batching alone buys over calling the same compiled kernels set by set.
+  batching alone buys over calling the same compiled kernels set by set. The batch runs on
+  the worker threads of ``cwa.threads`` (all usable CPUs unless HEXBENCH_THREADS is set); its
+  one-thread time is printed too. The loops are single-threaded by nature (one set per
+  call is below the size that is split).
 
 Every loop computes what the batch computes per set (the results are compared). What (a)
 measures: each set's own 6 x N samples are filtered once in either form, by the same
@@ -32,6 +35,7 @@ from common import candidates  # noqa: E402
 import cwa  # noqa: E402
 from cwa.fitness import fitness  # noqa: E402
 from cwa.motion_set import ParamArrays  # noqa: E402
+from cwa.threads import ENV, n_threads  # noqa: E402
 from cwa.vmpe import vmpe  # noqa: E402
 
 B_FIT, B_VMPE, RATE_HZ, DURATION_S = 10_000, 500, 100.0, 60.0
@@ -74,6 +78,8 @@ def bench_fitness() -> bool:
 def bench_vmpe() -> bool:
     from bench.flightdata import read_csv
 
+    saved = os.environ.get(ENV)
+
     fd = read_csv(os.path.join(os.path.dirname(__file__), "..", "bench", "data",
                                "sidestep_demo.csv"))
     N = int(DURATION_S * RATE_HZ)
@@ -85,6 +91,14 @@ def bench_vmpe() -> bool:
     res = cwa.run(f, w, dt, params)
     t_cwa = time.perf_counter() - t0
     t_b, vb = best_of(lambda: vmpe(f, w, res.f_SS, res.omega_SS, dt), 3)
+    threads = n_threads()
+    os.environ[ENV] = "1"
+    t_1, v1 = best_of(lambda: vmpe(f, w, res.f_SS, res.omega_SS, dt), 3)
+    if saved is None:
+        del os.environ[ENV]
+    else:
+        os.environ[ENV] = saved
+    assert np.array_equal(v1.VMPE_norm, vb.VMPE_norm)
     t0 = time.perf_counter()
     vl = [vmpe(f, w, res.f_SS[b], res.omega_SS[b], dt) for b in range(B_VMPE)]
     t_l = time.perf_counter() - t0
@@ -98,7 +112,8 @@ def bench_vmpe() -> bool:
           f"(perceived, eqs 2.23-2.26, 4.3-4.7)")
     print(f"  cwa.run (cues) : {t_cwa * 1e3:8.1f} ms   (not part of the ratio)")
     print(f"  batched VMPE   : {t_b * 1e3:8.1f} ms   "
-          f"({B_VMPE * N * 6 / t_b:10.4g} channel-samples/s)")
+          f"({B_VMPE * N * 6 / t_b:10.4g} channel-samples/s, {threads} worker thread(s); "
+          f"one thread {t_1 * 1e3:.1f} ms)")
     print(f"  (b) loop of plain scipy    : {t_s * 1e3:8.1f} ms   ratio {ratio_s:5.1f}x")
     print(f"  (a) loop of the same call  : {t_l * 1e3:8.1f} ms   ratio {ratio:5.1f}x")
     ok = ratio_s >= 20

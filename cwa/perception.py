@@ -56,6 +56,7 @@ from numba import njit
 
 from .errors import InputError
 from .frames import G0
+from .threads import run_chunks
 
 # --- model constants ------------------------------------------------------------------------
 SCC_TAU_L = 80.0  # s, long time constant of eq. 2.1
@@ -397,7 +398,11 @@ def run_channels(ch: Channels, f: np.ndarray, omega: np.ndarray, *, store: bool 
     acc = np.zeros((Bn, 6))
     bad = np.zeros(Bn, dtype=np.int64)
     if do_acc and not store and ch.mode == 0 and _same_model_per_group(ch):
-        _sq_err_kernel(xf, xw, ch.phi, ch.gam, ch.c, ch.d, ch.xi0, refa, acc, bad)
+        def chunk(lo, hi):
+            _sq_err_kernel(xf[lo:hi], xw[lo:hi], ch.phi, ch.gam, ch.c, ch.d, ch.xi0, refa,
+                           acc[lo:hi], bad[lo:hi])
+
+        run_chunks(chunk, Bn)
     else:
         _kernel(xf, xw, ch.phi, ch.gam, ch.c, ch.d, ch.xi0, ch.rest, ch.thr, ch.mode, store,
                 out, refa, do_acc, acc, bad)

@@ -42,6 +42,7 @@ from .frames import G0
 from .limits import DofLimits, aves_limits, envelope_fractions
 from .motion_set import MotionSet, ParamArrays, stack
 from .spline import peak_acc_1d
+from .threads import run_chunks
 
 TILT_MODES = ("exact", "small")
 MIN_RATE_HZ, MAX_RATE_HZ = 20.0, 10_000.0
@@ -444,10 +445,20 @@ def _call(f, w, bank, g, tilt, B, record, legs=None, spline=False):
         Bj, Pj = _joints(legs)
         legenv = np.zeros((B, 3, 6))
     spl = np.zeros((B, 6) if spline else (1, 6))
-    _kernel(f, w, float(g), float(bank.dt), bank.hp_Phi, bank.hp_Gam, bank.hp_C, bank.hp_D,
-            bank.hp_X0, bank.lp_Phi, bank.lp_Gam, bank.lp_C, bank.lp_D, bank.lp_X0,
-            bank.tilt_rate_limit, tilt == "exact", record, rec, env, nlim, legs is not None,
-            Bj, Pj, legenv, spline, spl)
+    bk = (bank.hp_Phi, bank.hp_Gam, bank.hp_C, bank.hp_D, bank.hp_X0, bank.lp_Phi,
+          bank.lp_Gam, bank.lp_C, bank.lp_D, bank.lp_X0, bank.tilt_rate_limit)
+
+    def chunk(lo, hi):
+        # entries lo:hi of every per-set array; a shared (leading 1) input or a dummy
+        # output is passed whole, as the kernel broadcasts it
+        def part(a):
+            return a[lo:hi] if a.shape[0] > 1 else a
+
+        _kernel(part(f), part(w), float(g), float(bank.dt), *(part(a) for a in bk),
+                tilt == "exact", record, part(rec), env[lo:hi], nlim[lo:hi], legs is not None,
+                Bj, Pj, part(legenv), spline, part(spl))
+
+    run_chunks(chunk, B)
     return rec, env, nlim, (legenv if legs is not None else None), (spl if spline else None)
 
 
