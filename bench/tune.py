@@ -39,7 +39,9 @@ generations; DE/CMA with the GA's worst-case budget of 50 000 evaluations):
   14.47, DE 10.5 / 14.33 / 14.48, CMA 14.49 / 14.49 / 14.49; OP GA 10.5 / 18.1 / 24.0, DE 8.8 /
   11.9 / 20.6, CMA 22.5 / 23.9 / 24.6. CMA-ES reaches the GA's final fitness with 10-20x fewer
   evaluations; scipy's DE (population 15 n) is no faster than the GA in 16 dimensions.
-  OP is multimodal (CMA 23.7-26.2 over seeds).
+  OP is multimodal (CMA 23.7-26.2 over seeds). These means predate the spline acceleration
+  in the constraint; with it, OP seed 1: GA 9.2 / 18.3 / 24.0 (final 24.56 after 40 139),
+  CMA 22.3 / 23.3 / 24.0.
 * The normalised VMPE (eq. 4.7) does not follow the fitness on these records: ROT makes the
   rotational part better (0.89 -> 0.5) and the specific-force part worse (1.6 -> 2.6), since
   in a hover the aircraft's f_x, f_y are near zero and the cab's extra roll and pitch tilt
