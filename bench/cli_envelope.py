@@ -42,13 +42,15 @@ def cmd_envelope(
     doc = {"inputs": [fd.source for fd in records], "sets": {}}
     for name, sp in per_set.items():
         d = {k: {dof: {s: float(sp[k][s][i]) for s in ("min", "mean", "max")}
-                 for i, dof in enumerate(DOFS)} for k in KINDS}
+                 for i, dof in enumerate(DOFS)} for k in (*KINDS, "acceleration_command")}
         d["leg_stroke"] = {f"leg_{i + 1}": {s: float(sp["leg_stroke"][s][i])
                                             for s in ("min", "mean", "max")} for i in range(6)}
         d["max"] = float(max(sp[k]["max"].max() for k in sp))
         doc["sets"][name] = d
-    doc["definition"] = ("fraction of each Table 2.5 limit of the CWA demand and of each leg's "
-                         "stroke from neutral (IK of the demand), over the input files")
+    doc["definition"] = ("fraction of each Table 2.5 limit of the CWA demand (acceleration: "
+                         "the CWA's own; acceleration_command: the cubic-spline command the "
+                         "bench executes, which the tuner checks) and of each leg's stroke "
+                         "from neutral (IK of the demand), over the input files")
     atomic_write_bytes_from(out / "envelope.png", lambda p: envelope_figure(per_set, p))
     atomic_write_text(out / "envelope.json", json_text(doc))
     if not quiet:

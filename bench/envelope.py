@@ -3,13 +3,20 @@ per DoF and of each leg's stroke, and the count of limit events.
 
 Leg usage is measured from the neutral leg length: 0 at neutral, 1.0 at either end of the
 stroke, ``max((L - L_n)/(L_max - L_n), (L_n - L)/(L_n - L_min))``.
+
+Two accelerations per DoF: ``acceleration`` is the CWA's own (analytic S_I'', central
+difference of beta_S', as the thesis predicts the envelope), ``acceleration_command`` the
+peak of the not-a-knot cubic spline through the CWA's pose samples (``cwa.spline``), which
+is the command the bench executes after resampling to 1 ms and what the tuner checks. They
+differ at the release of the tilt-rate limiter (a step in tilt rate), by 2-3x in roll.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from cwa.limits import DOFS, envelope_fractions
+from cwa.limits import DOFS, aves_limits, envelope_fractions
+from cwa.spline import peak_acceleration
 
 from .geometry import Geometry
 
@@ -36,10 +43,19 @@ def dof_usage_series(pose, pose_dot, pose_ddot) -> np.ndarray:
     return np.max(np.concatenate([fr[k] for k in KINDS], axis=-1), axis=-1)
 
 
+def command_acceleration_fraction(pose: np.ndarray, dt: float) -> np.ndarray:
+    """(..., 6) used fraction of each Table 2.5 acceleration limit by the cubic-spline
+    command through ``pose`` (..., N, 6) sampled every ``dt`` s."""
+    acc = peak_acceleration(np.swapaxes(np.asarray(pose, float), -1, -2), dt)
+    return acc / aves_limits().acceleration
+
+
 def run_envelope(cwa_res, bench_run, geom: Geometry) -> dict:
     """Envelope and limit events of one bench run (commanded DoF, measured legs, forces)."""
     fr = cwa_res.envelope.fractions()
-    dof = {d: {k: float(fr[k][0, i]) for k in ("excursion", "velocity", "acceleration")}
+    fr["acceleration_command"] = command_acceleration_fraction(
+        cwa_res.pose, float(cwa_res.t[1] - cwa_res.t[0]) if len(cwa_res.t) > 1 else 1.0)[None]
+    dof = {d: {k: float(fr[k][0, i]) for k in (*KINDS, "acceleration_command")}
            for i, d in enumerate(DOFS)}
     u_cmd = leg_usage(bench_run.leg_cmd, geom)
     u_meas = leg_usage(bench_run.leg_meas, geom)
@@ -58,9 +74,10 @@ def run_envelope(cwa_res, bench_run, geom: Geometry) -> dict:
     return {"dof": dof, "legs": legs, "max_dof_fraction": float(max_frac),
             "max_leg_usage": float(u_meas.max()), "max_leg_usage_cmd": float(u_cmd.max()),
             "limit_events_by_kind": events, "limit_events": int(sum(events.values())),
-            "definition": "fraction of each Table 2.5 limit (commanded) and of each leg's "
-                          "stroke from neutral (1.0 = end of stroke); events = separate "
-                          "intervals beyond a limit"}
+            "definition": "fraction of each Table 2.5 limit (commanded; acceleration = the "
+                          "CWA's own, acceleration_command = the cubic-spline command the "
+                          "bench executes) and of each leg's stroke from neutral (1.0 = end "
+                          "of stroke); events = separate intervals beyond a limit"}
 
 
 # --- predicted envelope over several records (thesis Fig. 4.20) ---------------------------
@@ -78,6 +95,7 @@ def predicted_envelope(fd, ms, geom: Geometry) -> dict[str, np.ndarray]:
     fr = res.envelope.fractions()
     L = leg_lengths(res.S_I, res.beta_S, geom, check=False)
     out = {k: fr[k][0] for k in KINDS}
+    out["acceleration_command"] = command_acceleration_fraction(res.pose, fd.dt)
     out["leg_stroke"] = leg_usage(L, geom).max(axis=0)
     return out
 
@@ -97,8 +115,9 @@ def envelope_figure(per_set: dict[str, dict], path, margin: float | None = 0.6) 
     import matplotlib.pyplot as plt
 
     panels = [("excursion", DOFS), ("velocity", DOFS), ("acceleration", DOFS),
+              ("acceleration_command", DOFS),
               ("leg_stroke", tuple(f"leg {i + 1}" for i in range(6)))]
-    fig, axes = plt.subplots(1, 4, figsize=(13, 3.8), sharex=True)
+    fig, axes = plt.subplots(1, len(panels), figsize=(16, 3.8), sharex=True)
     colors = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"]
     n = len(per_set)
     for ax, (kind, labels) in zip(axes, panels, strict=True):

@@ -44,6 +44,14 @@ def test_predicted_envelope_equals_cwa_and_ik():
     L = leg_lengths(res.S_I, res.beta_S, g)
     np.testing.assert_allclose(e["leg_stroke"], leg_usage(L, g).max(axis=0))
     assert np.all(e["leg_stroke"] > 0) and np.all(e["leg_stroke"] < 1)
+    # the bench's command: scipy's not-a-knot spline through the poses, against Table 2.5
+    from scipy.interpolate import CubicSpline
+
+    from cwa.limits import aves_limits
+
+    acc = np.abs(CubicSpline(res.t, res.pose, axis=0)(res.t, 2)).max(axis=0)
+    np.testing.assert_allclose(e["acceleration_command"], acc / aves_limits().acceleration,
+                               rtol=1e-9)
 
 
 def test_spread_statistics():
