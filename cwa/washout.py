@@ -41,7 +41,7 @@ from .filters import DiscreteBank, discretize_bank
 from .frames import G0
 from .limits import DofLimits, aves_limits, envelope_fractions
 from .motion_set import MotionSet, ParamArrays, stack
-from .spline import peak_acc_1d
+from .spline import peak_acc_rows, thomas_coeffs
 from .threads import run_chunks
 
 TILT_MODES = ("exact", "small")
@@ -99,7 +99,8 @@ def _kernel(f, w, g, dt, hp_Phi, hp_Gam, hp_C, hp_D, hp_X0, lp_Phi, lp_Gam, lp_C
     # one set's pose samples, kept only for the cubic-spline peak acceleration
     ps = np.empty((6, N if do_spl else 1))
     scp = np.empty(N if do_spl else 1)
-    sd = np.empty(N if do_spl else 1)
+    thomas_coeffs(scp)
+    sd = np.empty((6, N if do_spl else 1))
     for b in range(B):
         bi = b if Bi > 1 else 0
         bp = b if Bp > 1 else 0
@@ -295,8 +296,7 @@ def _kernel(f, w, g, dt, hp_Phi, hp_Gam, hp_C, hp_D, hp_X0, lp_Phi, lp_Gam, lp_C
                     rec[b, 15 + i, 0] = 0.0
                 env[b, 3, 3 + i] = 0.0
         if do_spl:
-            for m in range(6):
-                spl[b, m] = peak_acc_1d(ps[m], dt, scp, sd)
+            peak_acc_rows(ps, dt, scp, sd, spl[b])
 
 
 @dataclass(frozen=True)
