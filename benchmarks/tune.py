@@ -14,15 +14,16 @@ one-by-one loop; a full TRA/ROT/OP reproduction < 10 min).
 
 Runs on one core: BLAS and numba threads are pinned to 1 before numpy is imported.
 
-Measured on the 2-core development machine (Dec 2026, shared with other jobs): one generation
-0.75 s (4.0 M candidate-steps/s, target < 2 s met); one-by-one loop 1.0-1.8 s, i.e. a ratio of
-only 1.4-2.4x (target >= 20x NOT met). The reason is structural: the one-by-one baseline
-calls the same compiled kernel, whose per-candidate arithmetic (six third-order filters, the
-tilt path, L_IS/T_S trigonometry and six leg lengths per sample) is the cost; batching only
-removes the per-call overhead (input checks, filter discretisation, fitness set-up, about
-1-2 ms per candidate). A 20x ratio would need the kernel itself to get faster per candidate
-(SIMD across candidates -- blocked here: numba has no SVML for vector sin/cos/atan -- or
-threads, at most 2x on this machine).
+Measured on the 2-core development machine (Dec 2026, idle): one generation 0.72 s with the
+spline acceleration of the bench command in the envelope (4.1 M candidate-steps/s, target
+< 2 s met); one-by-one loop 1.07 s, a ratio of only 1.4-1.5x (target >= 20x NOT met; with
+HEXBENCH_THREADS=2 the batch takes 0.52 s, 2.4x). The reason is structural: the one-by-one
+baseline calls the same compiled kernel, whose per-candidate arithmetic (six third-order
+filters, the tilt path, L_IS/T_S trigonometry, six leg lengths and the spline solve per
+sample) is the cost; batching only removes the per-call overhead (input checks, filter
+discretisation, fitness set-up, about 0.6 ms per candidate). 20x would need the batch at
+~20 ns per candidate-step against ~290 ns now: SIMD across candidates (4 doubles with AVX2;
+numba has no SVML for vector sin/cos/atan) and both cores together give at most ~8x.
 Usage: python benchmarks/tune.py [--quick]
 """
 
