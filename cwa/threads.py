@@ -23,6 +23,9 @@ from .errors import InputError
 ENV = "HEXBENCH_THREADS"
 _pools: dict[int, ThreadPoolExecutor] = {}  # one per worker count, never shut down
 _lock = threading.Lock()
+if hasattr(os, "register_at_fork"):
+    # a forked child has none of the parent's worker threads: it must make its own pools
+    os.register_at_fork(after_in_child=_pools.clear)
 
 
 def n_threads() -> int:

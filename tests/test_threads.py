@@ -77,3 +77,33 @@ def test_errors_propagate_and_bad_setting(monkeypatch):
         monkeypatch.setenv("HEXBENCH_THREADS", bad)
         with pytest.raises(InputError, match="HEXBENCH_THREADS"):
             n_threads()
+
+
+def test_forked_child_gets_its_own_pool(monkeypatch):
+    """After a fork the parent's worker threads do not exist in the child; a pool inherited
+    as is never runs the chunks (measured: the child hangs without the at-fork reset)."""
+    import os
+    import signal
+    import time
+
+    monkeypatch.setenv("HEXBENCH_THREADS", "2")
+    assert run_chunks(lambda lo, hi: time.sleep(0.01), 64) == 2  # the parent's pool exists
+    pid = os.fork()
+    if pid == 0:  # child: exit 0 only if the chunks ran
+        seen = np.zeros(64, int)
+
+        def fn(lo, hi):
+            seen[lo:hi] += 1
+
+        ok = run_chunks(fn, 64) == 2 and bool(np.all(seen == 1))
+        os._exit(0 if ok else 1)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            assert os.waitstatus_to_exitcode(status) == 0
+            return
+        time.sleep(0.05)
+    os.kill(pid, signal.SIGKILL)
+    os.waitpid(pid, 0)
+    pytest.fail("the forked child's run_chunks hung")
