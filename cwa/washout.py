@@ -56,19 +56,20 @@ NCH = 31
 
 @njit(cache=True, nogil=True)
 def _hp_step(m, bp, u, xi, xn, hp_Phi, hp_Gam, hp_C, hp_D, y):  # pragma: no cover
-    """Outputs y[0..2] of high-pass axis m at this sample, then its state update."""
-    for row in range(3):
-        acc = hp_D[bp, m, row] * u
-        for j in range(3):
-            acc += hp_C[bp, m, row, j] * xi[m, j]
-        y[row] = acc
-    for i in range(3):
-        acc = hp_Gam[bp, m, i] * u
-        for j in range(3):
-            acc += hp_Phi[bp, m, i, j] * xi[m, j]
-        xn[i] = acc
-    for i in range(3):
-        xi[m, i] = xn[i]
+    """Outputs y[0..2] of high-pass axis m at this sample, then its state update. Written
+    out term by term (same order of operations as the loop form: D u, then + C x in column
+    order), which lets the compiler keep the state in registers."""
+    x0, x1, x2 = xi[m, 0], xi[m, 1], xi[m, 2]
+    C = hp_C[bp, m]
+    D = hp_D[bp, m]
+    P = hp_Phi[bp, m]
+    G = hp_Gam[bp, m]
+    y[0] = D[0] * u + C[0, 0] * x0 + C[0, 1] * x1 + C[0, 2] * x2
+    y[1] = D[1] * u + C[1, 0] * x0 + C[1, 1] * x1 + C[1, 2] * x2
+    y[2] = D[2] * u + C[2, 0] * x0 + C[2, 1] * x1 + C[2, 2] * x2
+    xi[m, 0] = G[0] * u + P[0, 0] * x0 + P[0, 1] * x1 + P[0, 2] * x2
+    xi[m, 1] = G[1] * u + P[1, 0] * x0 + P[1, 1] * x1 + P[1, 2] * x2
+    xi[m, 2] = G[2] * u + P[2, 0] * x0 + P[2, 1] * x1 + P[2, 2] * x2
 
 
 @njit(cache=True, nogil=True)
