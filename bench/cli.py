@@ -101,15 +101,20 @@ def cwa_summary(res, ms, fd) -> dict:
     """The cwa.json content: peak demand per DoF as a fraction of the AVES limits."""
     from cwa.limits import DOFS, aves_limits
 
+    from .envelope import command_acceleration_fraction
+
     env = res.envelope
     fr = env.fractions()
     lim = aves_limits()
+    acc_cmd = command_acceleration_fraction(res.pose, fd.dt)
     per = {}
     for i, dof in enumerate(DOFS):
         unit = "m" if i < 3 else "rad"
         per[dof] = {
             "excursion": float(fr["excursion"][0, i]), "velocity": float(fr["velocity"][0, i]),
             "acceleration": float(fr["acceleration"][0, i]),
+            # the cubic-spline command the bench executes (bench.envelope, cwa.spline)
+            "acceleration_command": float(acc_cmd[i]),
             f"peak_pos [{unit}]": float(env.pos_max[0, i]),
             f"peak_neg [{unit}]": float(env.pos_min[0, i]),
             f"peak_abs_velocity [{unit}/s]": float(env.vel_absmax[0, i]),
@@ -180,11 +185,11 @@ def cmd_cwa(
     if not quiet:
         typer.echo(f"CWA run of {fd.source} ({fd.duration:.1f} s at {fd.rate_hz:.0f} Hz) with "
                    f"motion set {ms.name}")
-        typer.echo(f"{'DoF':<7}{'excursion':>10}{'velocity':>10}{'accel':>10}  (fraction of "
-                   "AVES limit)")
+        typer.echo(f"{'DoF':<7}{'excursion':>10}{'velocity':>10}{'accel':>10}{'accel cmd':>11}"
+                   "  (fraction of AVES limit; cmd: the bench's cubic-spline command)")
         for dof, v in summary["envelope"].items():
             typer.echo(f"{dof:<7}{v['excursion']:>10.3f}{v['velocity']:>10.3f}"
-                       f"{v['acceleration']:>10.3f}")
+                       f"{v['acceleration']:>10.3f}{v['acceleration_command']:>11.3f}")
         typer.echo(f"tilt-rate limiter active on {summary['tilt_limited_samples']} samples")
     for p in texts:
         typer.echo(f"wrote {p}")
