@@ -11,12 +11,14 @@ import importlib
 
 import typer
 
+from bench.cli.common import OneLineErrors
+
 app = typer.Typer(
     name="hexbench",
     help="MuJoCo hexapod test bench for flight-simulator motion cueing: classical washout, "
          "AVES-geometry Stewart platform, OMCT, VMPE, offline tuning.",
     no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
-    rich_markup_mode=None)
+    rich_markup_mode=None, cls=OneLineErrors)
 
 # One module per command group, each exposing register(app); `--help` lists them in this order.
 COMMAND_MODULES: list[str] = ["bench.cli.sets", "bench.cli.cwa", "bench.cli.demo",

@@ -13,7 +13,7 @@ from typing import Annotated
 
 import typer
 
-from bench.cli.common import QuietOpt, fail, handles_input_errors
+from bench.cli.common import QuietOpt, handles_input_errors
 
 
 def register(app: typer.Typer) -> None:
@@ -31,7 +31,6 @@ def register(app: typer.Typer) -> None:
         """
         import math
 
-        from bench.physics.drive import BenchDivergence
         from bench.physics.geometry import default_geometry
         from bench.physics.response import bench_response
         from bench.records.output import write_json
@@ -48,10 +47,8 @@ def register(app: typer.Typer) -> None:
                 bar.update(v - last[0])
                 last[0] = v
 
-        try:
+        try:  # a BenchDivergence is a RunFailure: one line, exit 1 (bench.cli.common)
             res = bench_response(progress=progress)
-        except BenchDivergence as e:
-            fail(f"bench diverged: {e}")
         finally:
             if bar is not None:
                 bar.__exit__(None, None, None)

@@ -1,44 +1,267 @@
 """What every command shares: the error path, the quiet switch and the common options.
 
-Bad input is an :class:`cwa.errors.InputError` anywhere below the CLI; :func:`handles_input_errors`
-turns it into one line on stderr and exit code 2 (SPEC sec. 4).
+The error contract (SPEC sec. 4 and 5), one path for every command (:func:`handles_input_errors`
+wraps each one; a test checks that every registered command is wrapped):
+
+* exit 2, one line: bad input -- a file, a value, an option or an output location
+  (:class:`cwa.errors.InputError` anywhere below the CLI; an ``OSError`` naming a file:
+  ENOSPC, EACCES, ENAMETOOLONG, EEXIST, ENOTDIR, EROFS, ...);
+* exit 1, one line: a run that failed on good input (:class:`cwa.errors.RunFailure`, an
+  ``OSError`` without a file, out of memory, or an internal error -- ``HEXBENCH_DEBUG=1``
+  shows its traceback);
+* exit 130 on Ctrl-C (SIGINT) and 143 on SIGTERM, one line, at any moment;
+* the output location is checked before any computation (:func:`check_output_location`), and
+  the command's files are one result set (``bench.records.output``): committed together on
+  exit 0 or 1 (a failed stress scenario is a result), deleted on anything else.
+
+Usage errors of typer itself (missing argument, unknown option) also come out as one line with
+exit 2 (:class:`OneLineErrors`, the app's group class).
 """
 
 from __future__ import annotations
 
+import errno
 import functools
+import inspect
+import os
+import sys
+import tempfile
+from pathlib import Path
 from typing import Annotated
 
 import typer
+from typer.core import TyperGroup
 
-from cwa.errors import InputError
+from cwa.errors import InputError, RunFailure
+
+try:  # typer >= 0.24 vendors click
+    from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
+except ImportError:  # pragma: no cover - typer on top of click
+    from click.exceptions import ClickException, NoArgsIsHelpError, UsageError
 
 MotionSetOpt = Annotated[str, typer.Option("--motion-set", "-m",
                                            help="A shipped set's name (see `hexbench sets`) "
                                                 "or the path of a motion-set TOML file.")]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress or summary output.")]
 
+PREFIX = "hexbench: "
+EXIT_INPUT, EXIT_RUN, EXIT_INTERRUPT, EXIT_TERM = 2, 1, 130, 143
+# suffixes that make `--out PATH` a file rather than a folder (scenario, fly)
+FILE_SUFFIXES = frozenset({".csv", ".txt", ".json", ".toml", ".rrd", ".mat", ".h5", ".hdf5",
+                           ".png", ".html"})
+NAME_MAX, PATH_MAX = 255, 4095  # bytes, Linux
 
-def fail(msg: str) -> None:
-    typer.echo(f"hexbench: error: {msg}", err=True)
-    raise typer.Exit(2)
+# errno -> what it means for the user (the one line names the file with it)
+OS_REASONS = {
+    errno.ENOSPC: "no space left on the device",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "operation not permitted",
+    errno.ENAMETOOLONG: "file name too long",
+    errno.EEXIST: "already exists",
+    errno.ENOTDIR: "a part of the path is a file, not a folder",
+    errno.EISDIR: "is a folder, not a file",
+    errno.EROFS: "read-only file system",
+    errno.ENOENT: "no such file or folder",
+    errno.ELOOP: "too many levels of symbolic links",
+    errno.EIO: "input/output error",
+    errno.EFBIG: "file too large",
+    errno.EMFILE: "too many open files",
+    errno.ENXIO: "no such device",
+}
 
-
-def handles_input_errors(fn):
-    """Turn InputError (and a missing input file) into one line on stderr and exit code 2."""
-
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        try:
-            return fn(*args, **kwargs)
-        except InputError as e:
-            fail(str(e).splitlines()[0] if str(e) else type(e).__name__)
-        except FileNotFoundError as e:
-            fail(f"{e.filename}: no such file")
-
-    return wrapper
+_reported = {"interrupt": False}
 
 
 def say(quiet: bool, msg: str) -> None:
     if not quiet:
         typer.echo(msg)
+
+
+def _line(msg: str) -> str:
+    msg = " ".join(str(msg).split())  # one line whatever the message holds
+    return msg if msg else "(no message)"
+
+
+def fail(msg: str, code: int = EXIT_INPUT) -> None:
+    """Print ``hexbench: error: MSG`` (one line) on stderr and exit with ``code``."""
+    typer.echo(f"{PREFIX}error: {_line(msg)}", err=True)
+    raise typer.Exit(code)
+
+
+def os_error_line(e: OSError) -> str:
+    """One line for an OSError: the file it concerns and what went wrong."""
+    reason = OS_REASONS.get(e.errno) or (e.strerror or type(e).__name__).lower()
+    where = e.filename if e.filename is not None else None
+    if where is not None and e.filename2 is not None:
+        where = f"{e.filename} -> {e.filename2}"
+    return f"{where}: {reason}" if where is not None else reason
+
+
+def report(e: BaseException) -> int:
+    """Print the one line for an exception that ends a command; return the exit code."""
+    if isinstance(e, KeyboardInterrupt):
+        from bench.records.output import Terminated
+
+        term = isinstance(e, Terminated)
+        if not _reported["interrupt"]:
+            typer.echo(f"{PREFIX}{'terminated' if term else 'interrupted'}", err=True)
+            _reported["interrupt"] = True
+        return EXIT_TERM if term else EXIT_INTERRUPT
+    if isinstance(e, InputError):
+        msg = str(e).splitlines()[0] if str(e).strip() else type(e).__name__
+        typer.echo(f"{PREFIX}error: {_line(msg)}", err=True)
+        return EXIT_INPUT
+    if isinstance(e, RunFailure):
+        msg = str(e).splitlines()[0] if str(e).strip() else type(e).__name__
+        typer.echo(f"{PREFIX}run failed: {_line(msg)}", err=True)
+        return EXIT_RUN
+    if isinstance(e, OSError):
+        typer.echo(f"{PREFIX}error: {_line(os_error_line(e))}", err=True)
+        return EXIT_INPUT if e.filename is not None else EXIT_RUN
+    if isinstance(e, MemoryError):
+        typer.echo(f"{PREFIX}run failed: out of memory", err=True)
+        return EXIT_RUN
+    typer.echo(f"{PREFIX}internal error: {type(e).__name__}: {_line(e)} (HEXBENCH_DEBUG=1 "
+               "shows the traceback)", err=True)
+    return EXIT_RUN
+
+
+# --- the output location --------------------------------------------------------------------
+def check_output_location(path: str | Path, *, is_file: bool = False) -> None:
+    """Refuse an output location that cannot work, before any computation (InputError):
+    a name too long, a path that lies under a file, a folder that is a file (or a file that is
+    a folder), a place where no file can be created (read-only, no permission)."""
+    path = Path(path)
+    what = "file" if is_file else "folder"
+    raw = os.fsencode(str(path.absolute()))
+    if len(raw) > PATH_MAX:
+        raise InputError(f"--out {str(path)[:60]}...: path of {len(raw)} bytes is too long "
+                         f"(the limit is {PATH_MAX})")
+    for part in path.parts:
+        if len(os.fsencode(part)) > NAME_MAX:
+            raise InputError(f"--out: the name {part[:40]}... has {len(os.fsencode(part))} "
+                             f"bytes, more than the file system's {NAME_MAX}")
+    try:
+        if path.exists():
+            if is_file and path.is_dir():
+                raise InputError(f"--out {path}: is a folder, give a file name (e.g. "
+                                 f"{path}/out.csv)")
+            if not is_file and not path.is_dir():
+                raise InputError(f"--out {path}: exists and is a file, not a folder")
+        anc = path if (path.exists() and path.is_dir()) else path.parent
+        while not anc.exists() and anc.parent != anc:
+            anc = anc.parent
+        if not anc.is_dir():
+            raise InputError(f"--out {path}: {anc} is a file, so no {what} can be made under it")
+        fd, probe = tempfile.mkstemp(prefix=".hexbench-probe.", dir=anc)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        raise InputError(f"--out {path}: cannot write there ({os_error_line(e)})") from None
+
+
+def _out_kind(fn, kw: dict) -> tuple[Path, bool] | None:
+    out = kw.get("out")
+    if out is None:
+        sig = inspect.signature(fn)
+        p = sig.parameters.get("out")
+        out = p.default if p is not None and p.default is not inspect.Parameter.empty else None
+    if not isinstance(out, str | Path):
+        return None
+    out = Path(out)
+    return out, out.suffix.lower() in FILE_SUFFIXES
+
+
+# --- the one error path ---------------------------------------------------------------------
+def handles_input_errors(fn=None, *, out_is_file: bool | None = None):
+    """Wrap a command: the output location is checked first, its files are one result set,
+    and every failure is one line with its exit code (module docstring).
+
+    ``out_is_file``: whether the command's ``--out`` names a file (default: judged by its
+    suffix, e.g. ``.csv``) or a folder."""
+    if fn is None:
+        return functools.partial(handles_input_errors, out_is_file=out_is_file)
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        from bench.records.output import (
+            ResultSet,
+            install_signal_handlers,
+            interrupt_for,
+            received_signal,
+            restore_signal_handlers,
+            staging,
+        )
+
+        _reported["interrupt"] = False
+        received_signal(reset=True)
+        prev = install_signal_handlers()
+        rs = ResultSet()
+        try:
+            try:
+                ok = _out_kind(fn, kwargs)
+                if ok is not None:
+                    check_output_location(ok[0], is_file=ok[1] if out_is_file is None
+                                          else out_is_file)
+                with staging(rs):
+                    rv = fn(*args, **kwargs)
+            except typer.Exit as e:
+                if e.exit_code in (0, EXIT_RUN):
+                    rs.commit()  # a result with failures in it (stress) is still a result
+                else:
+                    rs.abort()
+                raise
+            except BaseException:
+                rs.abort()
+                raise
+            try:
+                rs.commit()
+            except BaseException:
+                rs.abort()
+                raise
+            return rv
+        except (typer.Exit, typer.Abort, SystemExit):
+            raise
+        except BaseException as e:
+            sig = received_signal()
+            if sig is not None and not isinstance(e, KeyboardInterrupt):
+                e = interrupt_for(sig)  # the interrupt surfaced as another error
+            if isinstance(e, ClickException) or (
+                    os.environ.get("HEXBENCH_DEBUG") and not isinstance(e, KeyboardInterrupt)):
+                raise
+            raise typer.Exit(report(e)) from None
+        finally:
+            restore_signal_handlers(prev)
+
+    wrapper.__hexbench_error_path__ = True
+    return wrapper
+
+
+class OneLineErrors(TyperGroup):
+    """The app's group: usage errors one line (exit 2), Ctrl-C one line (exit 130)."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
+             **extra):
+        _reported["interrupt"] = False
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+            code = rv if isinstance(rv, int) else 0
+        except NoArgsIsHelpError as e:  # bare `hexbench`: the help text, not an error line
+            e.show()
+            code = e.exit_code
+        except UsageError as e:
+            cmd = e.ctx.command_path if e.ctx is not None else "hexbench"
+            typer.echo(f"{PREFIX}error: {_line(e.format_message())} (see '{cmd} --help')",
+                       err=True)
+            code = e.exit_code
+        except ClickException as e:
+            typer.echo(f"{PREFIX}error: {_line(e.format_message())}", err=True)
+            code = e.exit_code
+        except (typer.Abort, KeyboardInterrupt) as e:
+            code = report(e if isinstance(e, KeyboardInterrupt) else KeyboardInterrupt())
+        if code == EXIT_INTERRUPT and not _reported["interrupt"]:
+            report(KeyboardInterrupt())  # typer turned a Ctrl-C into a silent Exit(130)
+        if not standalone_mode:
+            return code
+        sys.exit(code)

@@ -201,5 +201,5 @@ def cmd_superslide(
 def register(app: typer.Typer) -> None:
     """Add `inspect` and `scenario superslide` to the hexbench app."""
     app.command("inspect")(handles_input_errors(cmd_inspect))
-    scenario_app.command("superslide")(handles_input_errors(cmd_superslide))
+    scenario_app.command("superslide")(handles_input_errors(cmd_superslide, out_is_file=True))
     app.add_typer(scenario_app, name="scenario")

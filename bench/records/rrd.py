@@ -19,12 +19,13 @@ import contextlib
 import os
 import subprocess
 import sys
-import tempfile
 import uuid
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import rerun as rr
+
+from bench.records.output import active_result_set, signals_deferred, staged_file
 
 
 def analytics_off_env(base: Mapping[str, str] | None = None) -> dict[str, str]:
@@ -95,39 +96,36 @@ def recording(
     """Open a headless recording that becomes ``path`` only if the ``with`` block succeeds.
 
     Yields a ``rr.RecordingStream`` whose only sink is a ``rr.FileSink`` on a temporary file
-    beside ``path`` (named ``.<stem>.*.tmp.rrd``, so it is git-ignored even if a crash leaves it
-    behind). On normal exit the stream is flushed and closed and the file is moved into place
-    with ``os.replace`` (atomic on one file system). On an exception the temporary file is
-    deleted, ``path`` is left untouched, and the exception propagates. No viewer is spawned and
-    nothing is sent over the network unless ``view=True``, which opens the finished file in a
-    viewer after it has been moved into place.
+    beside ``path`` (``.<name>.*.tmp.rrd``, git-ignored even if a crash leaves it behind). On
+    normal exit the stream is flushed and closed and the file is staged in the active result
+    set (``bench.records.output``: it moves into place with the command's other files) or,
+    without one, moved into place at once with ``os.replace``. On an exception (a signal
+    included) the temporary file is deleted, ``path`` is left untouched, and the exception
+    propagates. No viewer is spawned and nothing is sent over the network unless
+    ``view=True``, which opens the finished file in a viewer once it is in place.
 
     The stream is a fresh, non-global ``RecordingStream`` (own random recording id unless
     ``recording_id`` is given), so concurrent recordings in one process do not mix.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp.rrd", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    # mkstemp makes the file 0600; a recording is an ordinary output file, readable by others.
-    # (Not via os.umask: reading it means setting it, which races with other threads.)
-    os.chmod(tmp, 0o644)
-    rec = rr.RecordingStream(
-        app_id, recording_id=recording_id if recording_id is not None else uuid.uuid4()
-    )
-    ok = False
-    try:
-        rec.set_sinks(rr.FileSink(str(tmp)))
-        yield rec
-        rec.flush()
-        ok = True
-    finally:
-        # disconnect() closes the file sink and writes the footer; after it the file is whole.
-        rec.disconnect()
-        if ok:
-            os.replace(tmp, path)
-        else:
-            tmp.unlink(missing_ok=True)
+    rs = active_result_set()
+    with staged_file(path) as tmp:
+        with signals_deferred():
+            rec = rr.RecordingStream(
+                app_id, recording_id=recording_id if recording_id is not None else uuid.uuid4()
+            )
+        try:
+            rec.set_sinks(rr.FileSink(str(tmp)))
+            yield rec
+            rec.flush()
+        finally:
+            # disconnect() closes the file sink and writes the footer; after it the file is
+            # whole. A signal inside it must not skip the cleanup (it once leaked the
+            # temporary .rrd): deferred to after it.
+            with signals_deferred():
+                rec.disconnect()
     if view:
-        spawn_viewer(path)
+        if rs is not None:
+            rs.after_commit(lambda: spawn_viewer(path))
+        else:
+            spawn_viewer(path)
