@@ -15,6 +15,8 @@ that the thesis leaves open in a ``[chosen]`` table with the reason for the choi
 from __future__ import annotations
 
 import math
+import os
+import stat
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -30,6 +32,13 @@ LP_AXES: tuple[str, ...] = ("x", "y")
 HP_FIELDS: tuple[str, ...] = ("K", "omega", "zeta", "omega_2")
 LP_FIELDS: tuple[str, ...] = ("K", "omega", "zeta")
 K_MAX = 1.5  # loader bound on any gain; a gain above this is almost surely a typo
+# Loader bounds on the break frequencies and damping ratios (issue 14: omega = 1e300 passed
+# and overflowed in the discretisation). ASSUMPTION: the OMCT spans 0.1-15.8 rad/s and the
+# tuner searches 0.1-10.3 rad/s; 1000 rad/s (159 Hz) is two orders above any cueing filter
+# and still discretises exactly at 2 kHz. A damping ratio above 100 is no filter design.
+OMEGA_MAX = 1000.0  # rad/s, omega and omega_2
+ZETA_MAX = 100.0
+MAX_FILE_BYTES = 1 << 20  # a motion-set file is a few hundred bytes
 TOP_KEYS = {"name", "description", "source", "tilt_rate_limit_deg_s", "hp", "lp", "chosen",
             "tuning"}
 TUNING_KEYS = {"K_max", "base"}
@@ -153,8 +162,9 @@ def validate(ms: MotionSet, where: str = "") -> None:
     pre = f"{where}: " if where else ""
     for axis, h in zip(HP_AXES, ms.hp, strict=True):
         _check_filter(pre, f"hp.{axis}", h.K, h.omega, h.zeta)
-        if not (math.isfinite(h.omega_2) and h.omega_2 > 0):
-            raise InputError(f"{pre}hp.{axis}.omega_2 must be > 0 rad/s, got {h.omega_2!r}")
+        if not (math.isfinite(h.omega_2) and 0 < h.omega_2 <= OMEGA_MAX):
+            raise InputError(f"{pre}hp.{axis}.omega_2 must be in (0, {OMEGA_MAX:g}] rad/s, "
+                             f"got {h.omega_2!r}")
     for axis, p in zip(LP_AXES, ms.lp, strict=True):
         _check_filter(pre, f"lp.{axis}", p.K, p.omega, p.zeta)
     if not (math.isfinite(ms.tilt_rate_limit) and ms.tilt_rate_limit > 0):
@@ -165,17 +175,26 @@ def validate(ms: MotionSet, where: str = "") -> None:
 def _check_filter(pre: str, path: str, K: float, omega: float, zeta: float) -> None:
     if not (math.isfinite(K) and 0.0 <= K <= K_MAX):
         raise InputError(f"{pre}{path}.K must be in [0, {K_MAX}], got {K!r}")
-    if not (math.isfinite(omega) and omega > 0):
-        raise InputError(f"{pre}{path}.omega must be > 0 rad/s, got {omega!r}")
-    if not (math.isfinite(zeta) and zeta > 0):
-        raise InputError(f"{pre}{path}.zeta must be > 0, got {zeta!r}")
+    if not (math.isfinite(omega) and 0 < omega <= OMEGA_MAX):
+        raise InputError(f"{pre}{path}.omega must be in (0, {OMEGA_MAX:g}] rad/s, got "
+                         f"{omega!r}")
+    if not (math.isfinite(zeta) and 0 < zeta <= ZETA_MAX):
+        raise InputError(f"{pre}{path}.zeta must be in (0, {ZETA_MAX:g}], got {zeta!r}")
 
 
 # --- loading --------------------------------------------------------------------------------
 def _number(where: str, path: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InputError(f"{where}: {path} must be a number, got {value!r}")
-    return float(value)
+        raise InputError(f"{where}: {path} must be a number, got {_brief(value)}")
+    try:
+        return float(value)
+    except OverflowError:  # an integer of hundreds of digits
+        raise InputError(f"{where}: {path} is out of range ({_brief(value)})") from None
+
+
+def _brief(value) -> str:
+    s = repr(value)
+    return s if len(s) <= 40 else f"{s[:20]}...{s[-10:]} ({len(s)} characters)"
 
 
 def from_dict(d: Mapping, where: str = "<dict>") -> MotionSet:
@@ -212,6 +231,9 @@ def from_dict(d: Mapping, where: str = "<dict>") -> MotionSet:
     K_max = None
     if "tuning" in d:
         tun = d["tuning"]
+        if not isinstance(tun, Mapping):
+            raise InputError(f"{where}: tuning must be a table (e.g. [tuning] K_max = 0.8), got "
+                             f"{_brief(tun)}")
         extra = set(tun) - TUNING_KEYS
         if extra:
             raise InputError(f"{where}: unknown key tuning.{sorted(extra)[0]}")
@@ -220,6 +242,13 @@ def from_dict(d: Mapping, where: str = "<dict>") -> MotionSet:
             if not 0 < K_max <= K_MAX:
                 raise InputError(f"{where}: tuning.K_max must be in (0, {K_MAX}], got {K_max!r}")
     rate = _number(where, "tilt_rate_limit_deg_s", d["tilt_rate_limit_deg_s"])
+    for key in ("name", "description", "source"):
+        if key in d and not isinstance(d[key], str):
+            raise InputError(f"{where}: {key} must be a string, got {_brief(d[key])}")
+    for key, why in chosen.items():
+        if not isinstance(why, str):
+            raise InputError(f"{where}: chosen.{key} must be a string (the reason), got "
+                             f"{_brief(why)}")
     ms = MotionSet(name=str(d["name"]), hp=tuple(hp), lp=tuple(lp),
                    tilt_rate_limit=math.radians(rate), description=str(d.get("description", "")),
                    source=str(d.get("source", "")), chosen=dict(chosen), K_max=K_max)
@@ -254,9 +283,17 @@ def _check_chosen_key(where: str, key: str) -> None:
 def load_file(path: str | Path) -> MotionSet:
     path = Path(path)
     try:
+        st = os.stat(path)
+        if not stat.S_ISREG(st.st_mode):  # a FIFO would block, a device read without end
+            raise InputError(f"{path}: the motion-set file is not a regular file")
+        if st.st_size > MAX_FILE_BYTES:
+            raise InputError(f"{path}: {st.st_size} bytes is too large for a motion-set file")
         text = path.read_text(encoding="utf-8")
     except OSError as e:
         raise InputError(f"{path}: cannot read motion-set file ({e.strerror})") from None
+    except UnicodeDecodeError as e:
+        raise InputError(f"{path}: the motion-set file is not UTF-8 text (byte {e.start})"
+                         ) from None
     try:
         d = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
@@ -280,7 +317,11 @@ def load(name_or_path: str | Path) -> MotionSet:
         with resources.as_file(res) as p:
             return load_file(p)
     p = Path(s)
-    if p.suffix == ".toml" or p.exists():
+    try:
+        exists = p.exists()
+    except OSError as e:  # e.g. a name longer than the file system allows
+        raise InputError(f"motion set {s[:60]!r}: cannot be a file ({e.strerror})") from None
+    if p.suffix == ".toml" or exists:
         return load_file(p)
     raise InputError(f"unknown motion set {s!r}: not a shipped set ({', '.join(shipped_names())})"
                      " and no such file")

@@ -28,8 +28,12 @@ Choices (the thesis leaves them open):
 * Units: SI inside; RMSE_omega and VMPE_omega are in rad/s, with ``*_deg_s`` companions
   (the thesis' figures show deg/s). The normalised values are ratios of like quantities and
   do not depend on the unit, nor does VMPE_norm, which averages two such ratios.
-* An axis on which the aircraft is perceived exactly as the no-motion simulator
-  (RMSE_NO,i = 0) has no defined normalised RMSE: it is NaN (and null in JSON).
+* A motionless axis -- one on which the aircraft is perceived exactly as the no-motion
+  simulator (RMSE_NO,i = 0: a record at trim, f_y = 0 throughout a single-axis test) -- is a
+  valid case with no defined normalised RMSE: it is NaN (null in JSON, with the reason in
+  ``to_dict()["undefined"]``). If every axis of one kind is motionless, eq. 4.5 (or 4.6) is
+  undefined too and eq. 4.7 is the other kind's normalised VMPE alone; if both are, VMPE_norm
+  is undefined. (The thesis' records always move; it does not treat this case.)
 * Perception thresholds (Table 2.1) are off by default; ``thresholds=True`` applies them to
   aircraft, simulator and baseline alike (see ``cwa.perception``).
 * Signals are compared from the first sample (no transient is skipped; records start at
@@ -129,7 +133,31 @@ class VMPE:
             "dominant_axes": {"f": list(self.axes_f), "omega": list(self.axes_omega)},
             "perceived": self.perceived,
             "thresholds": self.thresholds,
+            "undefined": self.undefined(),
         }
+
+    def undefined(self) -> dict[str, str]:
+        """Every value that is null (NaN) because an axis is motionless, with the reason."""
+        why_axis = ("motionless axis: the aircraft is perceived exactly as at rest, so the "
+                    "no-motion baseline RMSE is 0 and the normalised RMSE (eq. {eq}) is "
+                    "undefined")
+        out = {}
+        for name, names, base, eq in (("rmse_norm_f", F_AXES, self.rmse_no_f, "4.3"),
+                                      ("rmse_norm_omega", OMEGA_AXES, self.rmse_no_omega,
+                                       "4.4")):
+            for i, n in enumerate(names):
+                if not base[i] > 0:
+                    out[f"{name}.{n}"] = why_axis.format(eq=eq)
+        kinds = (("VMPE_norm_f", self.VMPE_no_f, "4.5", "specific-force"),
+                 ("VMPE_norm_omega", self.VMPE_no_omega, "4.6", "angular-rate"))
+        for name, base, eq, kind in kinds:
+            if not base > 0:
+                out[name] = (f"every dominant {kind} axis is motionless (no-motion baseline 0): "
+                             f"eq. {eq} is undefined and eq. 4.7 uses the other kind alone")
+        if not (self.VMPE_no_f > 0 or self.VMPE_no_omega > 0):
+            out["VMPE_norm"] = ("the aircraft is perceived as at rest on every dominant axis: "
+                                "no normalised VMPE is defined (eq. 4.7)")
+        return out
 
 
 def _axis_index(names: Sequence[str], allowed: Sequence[str], what: str) -> np.ndarray:
@@ -210,9 +238,15 @@ def vmpe(f_A, omega_A, f_S, omega_S, dt: float, *, perceived: bool = True,
     return VMPE(rmse_f=rmse_f, rmse_omega=rmse_w, rmse_no_f=rmse_no_f, rmse_no_omega=rmse_no_w,
                 rmse_norm_f=nf, rmse_norm_omega=nw, VMPE_f=V_f, VMPE_omega=V_w,
                 VMPE_no_f=V_no_f, VMPE_no_omega=V_no_w, VMPE_norm_f=np.asarray(Vn_f),
-                VMPE_norm_omega=np.asarray(Vn_w), VMPE_norm=np.asarray((Vn_f + Vn_w) / 2),
+                VMPE_norm_omega=np.asarray(Vn_w), VMPE_norm=np.asarray(_eq_4_7(Vn_f, Vn_w)),
                 axes_f=tuple(axes_f), axes_omega=tuple(axes_omega), perceived=perceived,
                 thresholds=not (thresholds is False or thresholds is None))
+
+
+def _eq_4_7(Vn_f, Vn_w):
+    """Eq. 4.7; a kind whose every axis is motionless (NaN, module docstring) is left out."""
+    Vn_f, Vn_w = np.asarray(Vn_f, float), np.asarray(Vn_w, float)
+    return np.where(np.isnan(Vn_f), Vn_w, np.where(np.isnan(Vn_w), Vn_f, (Vn_f + Vn_w) / 2))
 
 
 def vmpe_of_run(f_AA, omega_AA, dt: float, result, **kw) -> VMPE:

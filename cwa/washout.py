@@ -397,7 +397,7 @@ def _prepare(f_AA, omega_AA, dt, motion_sets, hold, tilt, g):
         n = max(f.shape[0], w.shape[0])
         f = np.ascontiguousarray(np.broadcast_to(f, (n,) + f.shape[1:]))
         w = np.ascontiguousarray(np.broadcast_to(w, (n,) + w.shape[1:]))
-    if not (np.isfinite(dt) and 1.0 / MAX_RATE_HZ <= dt <= 1.0 / MIN_RATE_HZ):
+    if not (np.isfinite(dt) and (1 - 1e-9) / MAX_RATE_HZ <= dt <= (1 + 1e-9) / MIN_RATE_HZ):
         raise InputError(f"sample time dt = {dt!r} s is outside {1 / MAX_RATE_HZ:g}"
                          f"..{1 / MIN_RATE_HZ:g} s ({MIN_RATE_HZ:g} Hz to {MAX_RATE_HZ:g} Hz)")
     if tilt not in TILT_MODES:

@@ -18,6 +18,9 @@ def main() -> None:
     import signal
     import sys
 
+    # the Rerun SDK's own log lines (Rust, on stderr) would break the one-line contract; its
+    # write failures reach us as exceptions (bench.records.rrd). A RUST_LOG of the user wins.
+    os.environ.setdefault("RUST_LOG", "off")
     got = []
 
     def early(signum, frame):  # until the commands' own handlers take over

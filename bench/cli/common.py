@@ -20,12 +20,12 @@ exit 2 (:class:`OneLineErrors`, the app's group class).
 
 from __future__ import annotations
 
-import errno
 import functools
 import inspect
 import os
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 from typing import Annotated
 
@@ -51,25 +51,6 @@ FILE_SUFFIXES = frozenset({".csv", ".txt", ".json", ".toml", ".rrd", ".mat", ".h
                            ".png", ".html"})
 NAME_MAX, PATH_MAX = 255, 4095  # bytes, Linux
 
-# errno -> what it means for the user (the one line names the file with it)
-OS_REASONS = {
-    errno.ENOSPC: "no space left on the device",
-    errno.EDQUOT: "disk quota exceeded",
-    errno.EACCES: "permission denied",
-    errno.EPERM: "operation not permitted",
-    errno.ENAMETOOLONG: "file name too long",
-    errno.EEXIST: "already exists",
-    errno.ENOTDIR: "a part of the path is a file, not a folder",
-    errno.EISDIR: "is a folder, not a file",
-    errno.EROFS: "read-only file system",
-    errno.ENOENT: "no such file or folder",
-    errno.ELOOP: "too many levels of symbolic links",
-    errno.EIO: "input/output error",
-    errno.EFBIG: "file too large",
-    errno.EMFILE: "too many open files",
-    errno.ENXIO: "no such device",
-}
-
 _reported = {"interrupt": False}
 
 
@@ -91,7 +72,9 @@ def fail(msg: str, code: int = EXIT_INPUT) -> None:
 
 def os_error_line(e: OSError) -> str:
     """One line for an OSError: the file it concerns and what went wrong."""
-    reason = OS_REASONS.get(e.errno) or (e.strerror or type(e).__name__).lower()
+    from bench.records.output import os_reason
+
+    reason = os_reason(e)
     where = e.filename if e.filename is not None else None
     if where is not None and e.filename2 is not None:
         where = f"{e.filename} -> {e.filename2}"
@@ -204,7 +187,12 @@ def handles_input_errors(fn=None, *, out_is_file: bool | None = None):
                 if ok is not None:
                     check_output_location(ok[0], is_file=ok[1] if out_is_file is None
                                           else out_is_file)
-                with staging(rs):
+                with staging(rs), warnings.catch_warnings():
+                    if not os.environ.get("HEXBENCH_DEBUG"):
+                        # a library's warning (numpy overflow on a hostile value, ...) is
+                        # several lines on stderr; what matters reaches the user as a result
+                        # or as the one error line
+                        warnings.simplefilter("ignore")
                     rv = fn(*args, **kwargs)
             except typer.Exit as e:
                 if e.exit_code in (0, EXIT_RUN):

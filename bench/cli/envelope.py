@@ -32,8 +32,11 @@ def cmd_envelope(
     from bench.records.output import atomic_write_bytes_from, atomic_write_text, json_text
     from bench.records.readers import read_flight_data
     from bench.studies.envelope import DOFS, KINDS, envelope_figure, predicted_envelope, spread
+    from cwa.errors import InputError
 
     sets = [cwa.load(s.strip()) for s in motion_set.split(",") if s.strip()]
+    if not sets:
+        raise InputError(f"--motion-set: no motion set given in {motion_set!r}")
     records = [read_flight_data(p, columns) for p in inputs]
     geom = default_geometry()
     per_set = {ms.name: spread([predicted_envelope(fd, ms, geom) for fd in records])

@@ -183,7 +183,8 @@ def _write_rrd(path: Path, results: list[dict], view: bool) -> None:
                     base = f"omct/{r['motion_set']}/test_{t['id']:02d}/w_{p['omega']:.3f}"
                     log_time_series_group(rec, base, t_arr, arrays)
                     tabs.setdefault(key, []).append(base)
-        rec.send_blueprint(series_blueprint(tabs))
+        if tabs:  # the linear engine alone has no time series to show
+            rec.send_blueprint(series_blueprint(tabs))
 
 
 def _print_summary(results: list[dict]) -> None:

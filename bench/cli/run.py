@@ -69,8 +69,8 @@ def cmd_run(
         atomic_write_text(p, txt)
     s = r.summary
     if not quiet:
-        typer.echo(f"normalised VMPE: measured {s['vmpe_norm']:.4f}, CWA prediction "
-                   f"{s['vmpe_norm_predicted']:.4f} (no motion = 1)")
+        typer.echo(f"normalised VMPE: measured {_v(s['vmpe_norm'])}, CWA prediction "
+                   f"{_v(s['vmpe_norm_predicted'])} (no motion = 1)")
         env = s["envelope"]
         typer.echo(f"envelope: largest DoF-limit fraction {env['max_dof_fraction']:.3f}, "
                    f"largest leg stroke usage {env['max_leg_usage']:.3f}; limit events "
@@ -83,6 +83,10 @@ def cmd_run(
         typer.echo(f"loop-closure error max {s['bench']['max_loop_error [m]'] * 1e3:.3f} mm")
     for p in [out / "run.json", out / "run.rrd", *list(texts)[1:]]:
         typer.echo(f"wrote {p}")
+
+
+def _v(x) -> str:
+    return f"{x:.4f}" if x == x else "undefined (motionless record, see run.json)"
 
 
 def _r(x) -> str:

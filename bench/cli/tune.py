@@ -98,7 +98,10 @@ def cmd_tune(
     robustness.png."""
     from bench.studies.problem import DEFAULT_DATA
     from bench.studies.tune import run_tune, write_tune
+    from cwa.errors import InputError
 
+    if data is not None and not _split(data):
+        raise InputError(f"--data: no file given in {data!r}")
     files = _split(data) or [str(p) for p in DEFAULT_DATA]
     comp = [m for m in _split([compare]) if m != method]
     seeds = _ints(robustness_seeds, "--robustness-seeds")

@@ -107,6 +107,10 @@ def load_definition(gravity: dict[int, bool] | None = None) -> OmctDefinition:
         trans_displacement_cap=float(d["translational"]["displacement_cap_m"]),
         timing=Timing(**d["timing"]), tests=tuple(tests), source=d["source"])
     if gravity:
+        unknown = sorted(set(gravity) - {t.id for t in defn.tests})
+        if unknown:
+            raise InputError(f"--gravity: no OMCT test {unknown[0]} (tests 1.."
+                             f"{max(t.id for t in defn.tests)})")
         new = []
         for t in defn.tests:
             if t.id in gravity:

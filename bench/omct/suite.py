@@ -31,6 +31,8 @@ def run_omct(ms: MotionSet, tests: Iterable[OmctTest] | None = None,
     cwa - linear and mujoco - linear (gain ratio and phase difference) and mujoco - cwa.
     """
     defn = defn or load_definition()
+    if workers is not None and (isinstance(workers, bool) or workers < 0):
+        raise InputError(f"--workers must be 0 (all cores) or a positive number, got {workers}")
     tests = list(tests) if tests is not None else list(defn.tests)
     bad = [e for e in engines if e not in ENGINES]
     if bad:

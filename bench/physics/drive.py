@@ -39,6 +39,10 @@ from bench.physics.model import SENSORS, load_assumptions, load_model
 from cwa.errors import InputError, RunFailure
 
 MIN_RATE_HZ, MAX_RATE_HZ = 50.0, 2000.0
+# A time within GRID_TOL physics steps of a grid point is on it (1 us at 1 ms). Absolute in
+# steps, not in seconds: a record's dt taken from timestamps near t0 = 1.7e9 s (epoch) carries
+# errors of ~1e-7 s, and an absolute 1e-9 / 1e-12 s dropped the last sample (issue 14).
+GRID_TOL = 1e-3
 
 
 class BenchDivergence(RunFailure):
@@ -248,7 +252,7 @@ def resample(t, pose, dt_phys: float) -> tuple[np.ndarray, np.ndarray]:
     from scipy.interpolate import CubicSpline
 
     t = np.asarray(t, float)
-    K = int(math.floor((t[-1] - t[0]) / dt_phys + 1e-9)) + 1
+    K = int(math.floor((t[-1] - t[0]) / dt_phys + GRID_TOL)) + 1
     tp = t[0] + dt_phys * np.arange(K)
     return tp, CubicSpline(t, pose, axis=0)(tp)
 
@@ -400,9 +404,9 @@ def _roll_legs(tp, L, poses, geom, m, *, t_out=None, nthread=None, loop_error_bo
                     loop_error=loop_err[b])
         if t_out is not None:
             t_out = np.asarray(t_out, float)
-            tt = t_out[t_out <= tp[-1] + 1e-12]
+            tt = t_out[t_out <= tp[-1] + GRID_TOL * dt]
             idx = (tt - tp[0]) / dt
-            on_grid = np.allclose(idx, np.round(idx), atol=1e-6)
+            on_grid = np.allclose(idx, np.round(idx), rtol=0, atol=GRID_TOL)
             if on_grid:
                 sel = np.round(idx).astype(int)
                 cols = {k: v[sel] for k, v in cols.items()}

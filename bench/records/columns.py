@@ -118,6 +118,9 @@ def assemble(path: Path, columns: Mapping[str, tuple[np.ndarray, str | None]],
             raise InputError(f"{path}: column {name!r} has unknown unit [{unit}] (allowed: "
                              f"{', '.join(UNITS[s])})")
         arr = np.asarray(arr)
+        if np.iscomplexobj(arr):
+            raise InputError(f"{path}: column {name!r} holds complex numbers (a flight-data "
+                             "signal is real)")
         if arr.ndim != 1:
             raise InputError(f"{path}: column {name!r} is not a vector (shape "
                              f"{tuple(arr.shape)})")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import io
+from array import array
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -16,29 +17,65 @@ import numpy as np
 
 from bench.records.columns import assemble, load_column_map, split_unit
 from bench.records.flightdata import FlightData
-from bench.records.output import atomic_write_text
+from bench.records.inputfile import check_input_file
+from bench.records.output import atomic_write_text, os_reason
 from cwa.errors import InputError
 
 
 def read_csv(path: str | Path, column_map=None) -> FlightData:
-    """Read and validate a flight-data CSV (see module docstring)."""
+    """Read and validate a flight-data CSV (see module docstring).
+
+    The file is read as a stream, row by row; only the mapped columns are kept (as float
+    arrays), so memory is about 8 bytes per kept value whatever the file holds. A UTF-8
+    byte-order mark is dropped. Every malformed row is one InputError naming the row."""
     path = Path(path)
+    check_input_file(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, encoding="utf-8-sig", newline="") as fh:
+            return _read_csv(path, fh, column_map)
     except OSError as e:
-        raise InputError(f"{path}: cannot read ({e.strerror})") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a UTF-8 text file") from None
-    lines = text.splitlines()
+        raise InputError(f"{path}: cannot read ({os_reason(e)})") from None
+    except UnicodeDecodeError as e:
+        raise InputError(f"{path}: not a UTF-8 text file (byte {e.start} of a line: "
+                         f"{e.reason})") from None
+
+
+MAX_LINE_CHARS = 1 << 20  # a line longer than 1 MiB is no flight-data row (memory bound)
+
+
+def _lines(fh, path: Path):
+    """The file's lines, each at most MAX_LINE_CHARS long (a file of one endless line would
+    otherwise be read into memory whole)."""
+    n = 0
+    while True:
+        line = fh.readline(MAX_LINE_CHARS + 1)
+        if not line:
+            return
+        n += 1
+        if len(line) > MAX_LINE_CHARS:
+            raise InputError(f"{path}: line {n} is longer than {MAX_LINE_CHARS} characters")
+        yield line
+
+
+def _read_csv(path: Path, fh, column_map) -> FlightData:
     comments = []
-    i = 0
-    while i < len(lines) and (lines[i].startswith("#") or not lines[i].strip()):
-        if lines[i].startswith("#"):
-            comments.append(lines[i][1:].strip())
-        i += 1
-    if i == len(lines):
+    line_no = 0
+    header_line = None
+    lines = _lines(fh, path)
+    for line in lines:
+        line_no += 1
+        s = line.rstrip("\r\n")
+        if s.startswith("#"):
+            comments.append(s[1:].strip())
+        elif s.strip():
+            header_line = s
+            break
+    if header_line is None:
         raise InputError(f"{path}: no header row")
-    header = next(csv.reader([lines[i]]))
+    try:
+        header = next(csv.reader([header_line]))
+    except csv.Error as e:
+        raise InputError(f"{path}: header row (line {line_no}) is not valid CSV ({e})") from None
     cmap = load_column_map(column_map)
     wanted = {split_unit(v)[0] for v in cmap.values()}
     pos: dict[str, tuple[int, str | None]] = {}
@@ -48,20 +85,28 @@ def read_csv(path: str | Path, column_map=None) -> FlightData:
         if name in pos:
             dup.add(name)
         pos[name] = (j, unit)
-    rows = [r for r in csv.reader(lines[i + 1:]) if r and any(c.strip() for c in r)]
-    columns: dict[str, tuple[np.ndarray, str | None]] = {}
-    for name, (j, unit) in pos.items():
-        if name not in wanted or name in dup:
-            continue
-        col = np.empty(len(rows))
-        for k, r in enumerate(rows):
-            try:
-                col[k] = float(r[j])
-            except (IndexError, ValueError):
-                val = r[j] if j < len(r) else "<missing>"
-                raise InputError(f"{path}: row {k + 1} column {name!r}: not a number "
-                                 f"({val!r})") from None
-        columns[name] = (col, unit)
+    keep = [(name, j) for name, (j, _) in pos.items() if name in wanted and name not in dup]
+    cols = {name: array("d") for name, _ in keep}
+    rd = csv.reader(lines)
+    k = 0  # data rows, counted from 1 at the first one
+    try:
+        for r in rd:
+            if not r or not any(c.strip() for c in r):
+                continue
+            k += 1
+            for name, j in keep:
+                try:
+                    cols[name].append(float(r[j]))
+                except (IndexError, ValueError):
+                    val = r[j] if j < len(r) else "<missing>"
+                    if len(val) > 40:
+                        val = val[:40] + "..."
+                    raise InputError(f"{path}: row {k} column {name!r}: not a number "
+                                     f"({val!r})") from None
+    except csv.Error as e:
+        raise InputError(f"{path}: line {line_no + rd.line_num} is not valid CSV ({e})"
+                         ) from None
+    columns = {name: (np.frombuffer(cols[name], dtype=float), pos[name][1]) for name, _ in keep}
     return assemble(path, columns, column_map, comments, "csv", frozenset(dup))
 
 

@@ -40,6 +40,7 @@ UNITS: dict[str, dict[str, float]] = {
     "p": _W_UNITS, "q": _W_UNITS, "r": _W_UNITS,
 }
 MIN_RATE_HZ = 20.0  # issue 5: a record sampled below 20 Hz is rejected
+RATE_TOL = 1e-9  # relative float tolerance of the rate limits (20 Hz means 20 Hz)
 REL_JITTER = 1e-3  # allowed relative deviation of a time step from the median step
 G_STD = 9.80665  # m/s^2 (SPEC sec. 2)
 # Plausibility bounds (issue 5): beyond these a value is far outside helicopter flight and is
@@ -110,9 +111,10 @@ def validate(fd: FlightData, where: str = "") -> FlightData:
         raise InputError(f"{pre}irregular time step: worst gap {d[worst]:.6g} s between rows "
                          f"{worst + 1} and {worst + 2} (t = {t[worst]:g}) against a median "
                          f"step of {step:.6g} s (resample to a uniform rate first)")
-    if 1.0 / step < MIN_RATE_HZ:
+    if 1.0 / step < MIN_RATE_HZ * (1 - RATE_TOL):  # 1 / 0.05 is 19.999999999999996
         raise InputError(f"{pre}sample rate {1 / step:.3g} Hz is below {MIN_RATE_HZ:g} Hz")
-    fnorm = np.linalg.norm(np.asarray(fd.f_AA, float), axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):  # a huge value is reported below
+        fnorm = np.linalg.norm(np.asarray(fd.f_AA, float), axis=1)
     if fnorm.max() > MAX_ABS_F:
         k = int(np.argmax(fnorm))
         i = int(np.argmax(np.abs(fd.f_AA[k])))

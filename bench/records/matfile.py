@@ -7,97 +7,146 @@ string variable ``<name>_unit``, a ``units`` struct or an HDF5 attribute ``unit`
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from pathlib import Path
-
-import numpy as np
 
 from bench.records.columns import assemble
 from bench.records.flightdata import FlightData
+from bench.records.inputfile import check_input_file, runtime_limits
+from bench.records.matparse import child_parse
 from cwa.errors import InputError
 
+# --- parsing in a child process -----------------------------------------------------------
+# scipy's loadmat and libhdf5 are C code fed with the file's bytes: a corrupt v5 file crashed
+# loadmat with SIGSEGV/SIGBUS, and other corruptions raised a zoo of exception types (zlib
+# error, IndexError, UnboundLocalError, ZeroDivisionError, KeyError, ...). The parse therefore
+# runs in a forked child process with its memory and time bounded (bench/data/runtime.toml
+# [input]); whatever happens in it -- an exception, a crash, a timeout, memory exhausted --
+# comes back as one InputError line. The child sends only the flattened numeric vectors and
+# their units.
 
-def _unit_string(v) -> str | None:
-    if isinstance(v, bytes):
-        v = v.decode("utf-8", "replace")
-    if isinstance(v, np.ndarray) and v.dtype.kind in "US" and v.size == 1:
-        v = str(v.item())
-    if isinstance(v, str):
-        return v.strip().strip("[]").strip()
-    return None
+_V5_TYPES = {1, 2, 3, 4, 5, 6, 7, 9, 12, 13, 14, 15, 16, 17, 18}
 
 
-def _flatten(tree: Mapping, prefix: str = "") -> dict[str, tuple[object, str | None]]:
-    """Flatten nested dicts (structs/groups) into name -> (value, unit). Leaves are reachable
-    by dotted path ('data.f_x') and, when unique, by their own name."""
-    out: dict[str, tuple[object, str | None]] = {}
-    leaf_count: dict[str, int] = {}
-    units_tbl = tree.get("units", tree.get("Units")) if isinstance(tree, Mapping) else None
+def check_mat_v5_structure(path: Path, size: int) -> None:
+    """Walk the top-level data elements of a MATLAB v5 file (header, then tag + data per
+    element) and refuse one that declares more bytes than the file has, or an unknown type:
+    a file whose sizes are absurd for its header is refused before scipy reads it."""
+    import struct
 
-    def unit_of(key):
-        for cand in (f"{key}_unit", f"{key}_units", f"{key}_Unit"):
-            if cand in tree:
-                u = _unit_string(tree[cand])
-                if u:
-                    return u
-        if isinstance(units_tbl, Mapping) and key in units_tbl:
-            return _unit_string(units_tbl[key])
-        return None
+    with open(path, "rb") as fh:
+        head = fh.read(128)
+        if len(head) < 128:
+            raise InputError(f"{path}: not a MATLAB file ({size} bytes, shorter than the "
+                             "128-byte v5 header)")
+        order = head[126:128]
+        if order not in (b"IM", b"MI"):
+            raise InputError(f"{path}: not a MATLAB v5 file (no endian indicator in the "
+                             "header)")
+        end = "<" if order == b"IM" else ">"
+        pos = 128
+        n = 0
+        while pos < size:
+            fh.seek(pos)
+            tag = fh.read(8)
+            if len(tag) < 8:
+                raise InputError(f"{path}: truncated data element at byte {pos}")
+            mtype, nbytes = struct.unpack(end + "II", tag)
+            if mtype >> 16:  # small data element: 4 bytes of data inside the tag
+                small_type = mtype & 0xFFFF
+                if small_type not in _V5_TYPES:
+                    raise InputError(f"{path}: unknown data element type {small_type} at "
+                                     f"byte {pos} (corrupt file?)")
+                pos += 8
+            else:
+                if mtype not in _V5_TYPES:
+                    raise InputError(f"{path}: unknown data element type {mtype} at byte "
+                                     f"{pos} (corrupt file?)")
+                step = 8 + nbytes + (0 if mtype == 15 else (-nbytes) % 8)
+                if pos + 8 + nbytes > size:
+                    raise InputError(f"{path}: data element at byte {pos} declares {nbytes} "
+                                     f"bytes, the file has {size - pos - 8} after it "
+                                     "(truncated or corrupt)")
+                pos += step
+            n += 1
+        if n == 0:
+            raise InputError(f"{path}: MATLAB file without any variable")
 
-    for key, val in tree.items():
-        if key.startswith("__") or key in ("units", "Units"):
-            continue
-        if isinstance(val, Mapping):
-            for k2, v2 in _flatten(val, f"{prefix}{key}.").items():
-                out[k2] = v2
-            continue
-        if isinstance(val, tuple) and len(val) == 2 and isinstance(val[0], np.ndarray):
-            arr, attr_unit = val  # from the HDF5 reader: (array, unit attribute)
+
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def is_hdf5(path: Path, size: int) -> bool:
+    """The HDF5 signature at byte 0, 512, 1024, ... (a user block may precede it; MATLAB
+    v7.3 files have one of 512 bytes)."""
+    with open(path, "rb") as fh:
+        off = 0
+        while off + 8 <= size:
+            fh.seek(off)
+            if fh.read(8) == _HDF5_SIGNATURE:
+                return True
+            off = 512 if off == 0 else 2 * off
+    return False
+
+
+def _context():
+    # fork, not spawn/forkserver: those re-import the caller's __main__ in the child (slow
+    # under pytest, and an unguarded script would recurse). The child only parses and writes
+    # to its pipe; no lock it needs is held by another thread of ours at that moment.
+    import multiprocessing as mp
+
+    return mp.get_context("fork")
+
+
+def parse_untrusted(path: Path, kind: str, size: int) -> dict:
+    """Parse a .mat v5 (``kind="mat-v5"``) or HDF5 file in a bounded child process; return the
+    flattened numeric vectors name -> (array, unit) (see module notes above)."""
+    lim = runtime_limits()["input"]
+    mem = int(max(lim["parse_memory_min_bytes"], lim["parse_memory_per_file_byte"] * size))
+    timeout = float(lim["parse_timeout_min_s"]) + float(lim["parse_timeout_s_per_mb"]) \
+        * size / 1e6
+    what = "MATLAB" if kind.startswith("mat") else "HDF5"
+    ctx = _context()
+    recv, send = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=child_parse, args=(kind, str(path), send, mem,
+                                                 int(timeout) + 1), daemon=True)
+    try:
+        proc.start()
+        send.close()
+        msg = None
+        if recv.poll(timeout):
+            try:
+                msg = recv.recv()
+            except (EOFError, OSError):
+                msg = None
         else:
-            arr, attr_unit = val, None
-        if _unit_string(arr) is not None and not isinstance(arr, np.ndarray | float | int):
-            continue  # a string variable (unit companion or description)
-        arr = np.asarray(arr)
-        if arr.dtype.kind in "USO":
-            continue
-        out[prefix + key] = (arr.squeeze() if arr.ndim > 1 else arr, attr_unit or unit_of(key))
-    for k in list(out):
-        leaf = k.rsplit(".", 1)[-1]
-        leaf_count[leaf] = leaf_count.get(leaf, 0) + 1
-    for k in list(out):
-        leaf = k.rsplit(".", 1)[-1]
-        if "." in k and leaf_count[leaf] == 1 and leaf not in out:
-            out[leaf] = out[k]
-    return out
+            proc.kill()
+            proc.join()
+            raise InputError(f"{path}: reading the {what} file took longer than "
+                             f"{timeout:.0f} s (stopped; corrupt file?)")
+        proc.join(timeout=10)
+    finally:
+        recv.close()
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
+    if msg is None:
+        code = proc.exitcode
+        how = f"signal {signal_name(-code)}" if code is not None and code < 0 else \
+            f"exit code {code}"
+        raise InputError(f"{path}: not a readable {what} file (the parser crashed: {how})")
+    status, payload = msg
+    if status != "ok":
+        raise InputError(f"{path}: not a readable {what} file ({payload})")
+    return payload
 
 
-def _h5_tree(group) -> dict:
-    """An HDF5 group as nested dicts; datasets become (array, unit attribute) or str."""
-    import h5py
+def signal_name(num: int) -> str:
+    import signal
 
-    tree: dict = {}
-    for key, obj in group.items():
-        if key.startswith("#"):
-            continue  # MATLAB v7.3 '#refs#' / '#subsystem#'
-        if isinstance(obj, h5py.Group):
-            tree[key] = _h5_tree(obj)
-            continue
-        cls = obj.attrs.get("MATLAB_class")
-        cls = cls.decode() if isinstance(cls, bytes) else cls
-        data = obj[()]
-        if cls == "char":  # MATLAB stores char arrays as uint16 code points
-            tree[key] = "".join(chr(c) for c in np.asarray(data).ravel())
-            continue
-        if isinstance(data, bytes | str):
-            tree[key] = _unit_string(data)
-            continue
-        unit = None
-        for a in ("unit", "units", "Unit", "Units"):
-            if a in obj.attrs:
-                unit = _unit_string(obj.attrs[a])
-                break
-        tree[key] = (np.asarray(data), unit)
-    return tree
+    try:
+        return signal.Signals(num).name
+    except ValueError:
+        return str(num)
 
 
 def read_mat(path: str | Path, column_map=None) -> FlightData:
@@ -105,35 +154,21 @@ def read_mat(path: str | Path, column_map=None) -> FlightData:
 
     Each signal is a vector variable, at top level or inside a struct (dotted path
     ``data.f_x`` in the map, or the bare field name when unique). Units: see module docstring.
+    The file is checked first (regular file, size, v5 element sizes) and parsed in a child
+    process (see above).
     """
     path = Path(path)
-    if not path.exists():
-        raise InputError(f"{path}: no such file")
-    import h5py
-
-    if h5py.is_hdf5(path):
+    size = check_input_file(path)
+    if is_hdf5(path, size):
         return read_hdf5(path, column_map, fmt="mat-v7.3")
-    import scipy.io
-
-    try:
-        tree = scipy.io.loadmat(path, squeeze_me=True, simplify_cells=True)
-    except NotImplementedError:
-        return read_hdf5(path, column_map, fmt="mat-v7.3")
-    except (ValueError, TypeError, OSError) as e:
-        raise InputError(f"{path}: not a readable MATLAB file ({str(e).splitlines()[0]})"
-                         ) from None
-    return assemble(path, _flatten(tree), column_map, (), "mat-v5")
+    check_mat_v5_structure(path, size)
+    return assemble(path, parse_untrusted(path, "mat-v5", size), column_map, (), "mat-v5")
 
 
 def read_hdf5(path: str | Path, column_map=None, fmt: str = "hdf5") -> FlightData:
     """Read an HDF5 file (or MATLAB v7.3): vector datasets, unit in an attribute ``unit``."""
-    import h5py
-
     path = Path(path)
-    try:
-        with h5py.File(path, "r") as h:
-            tree = _h5_tree(h)
-    except OSError as e:
-        raise InputError(f"{path}: not a readable HDF5 file ({str(e).splitlines()[0]})"
-                         ) from None
-    return assemble(path, _flatten(tree), column_map, (), fmt)
+    size = check_input_file(path)
+    if not is_hdf5(path, size):
+        raise InputError(f"{path}: not an HDF5 file (no HDF5 signature)")
+    return assemble(path, parse_untrusted(path, "hdf5", size), column_map, (), fmt)

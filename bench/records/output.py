@@ -42,6 +42,30 @@ import numpy as np
 
 FILE_MODE = 0o644
 
+# errno -> what it means for the user (the one-line error names the file with it)
+OS_REASONS = {
+    errno.ENOSPC: "no space left on the device",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "operation not permitted",
+    errno.ENAMETOOLONG: "file name too long",
+    errno.EEXIST: "already exists",
+    errno.ENOTDIR: "a part of the path is a file, not a folder",
+    errno.EISDIR: "is a folder, not a file",
+    errno.EROFS: "read-only file system",
+    errno.ENOENT: "no such file or folder",
+    errno.ELOOP: "too many levels of symbolic links",
+    errno.EIO: "input/output error",
+    errno.EFBIG: "file too large",
+    errno.EMFILE: "too many open files",
+    errno.ENXIO: "no such device",
+}
+
+
+def os_reason(e: OSError) -> str:
+    """What an OSError means, in a few words (ENOSPC: 'no space left on the device')."""
+    return OS_REASONS.get(e.errno) or (e.strerror or type(e).__name__).lower()
+
 
 # --- signals ----------------------------------------------------------------------------------
 class Terminated(KeyboardInterrupt):

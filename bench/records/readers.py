@@ -6,6 +6,7 @@ from pathlib import Path
 
 from bench.records.csvfile import read_csv
 from bench.records.flightdata import FlightData
+from bench.records.inputfile import check_input_file
 from bench.records.matfile import read_hdf5, read_mat
 from cwa.errors import InputError
 
@@ -18,13 +19,14 @@ def read_flight_data(path: str | Path, column_map=None) -> FlightData:
 
     ``column_map``: None, a shipped map name ('heliworx'), a JSON/TOML map file, or a mapping
     signal -> 'column [unit]' (see HELIWORX_MAP). Returns SI units (module docstring).
-    Raises InputError with one line naming file, column and row.
+    Raises InputError with one line naming file, column and row. A path that is not a
+    regular file of sane size is refused before any parser sees it
+    (``bench.records.inputfile``).
     """
     path = Path(path)
     reader = READERS.get(path.suffix.lower())
     if reader is None:
         raise InputError(f"{path}: unknown flight-data format {path.suffix!r} (supported: "
                          f"{', '.join(READERS)})")
-    if not path.exists():
-        raise InputError(f"{path}: no such file")
+    check_input_file(path)
     return reader(path, column_map)

@@ -16,6 +16,7 @@ viewer binaries do run the analytics pipeline; they honour ``CI`` (any value dis
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import subprocess
 import sys
@@ -85,6 +86,35 @@ def spawn_viewer(path: str | Path) -> subprocess.Popen:
     )
 
 
+_RRD_MAGIC, _RRD_FOOTER = b"RRF2", b"RRF2FOOT"  # rerun-sdk 0.41's file format
+
+
+def _complete(tmp: Path) -> bool:
+    """The file sink finished the file: it ends with the format's footer. (The SDK logs a
+    failed final write on stderr but raises nothing.) A file of another format is trusted."""
+    with open(tmp, "rb") as fh:
+        head = fh.read(4)
+        if head != _RRD_MAGIC:
+            return head != b""
+        fh.seek(max(0, os.path.getsize(tmp) - 64))
+        return _RRD_FOOTER in fh.read()
+
+
+def _write_error(tmp: Path, path: Path, e: Exception) -> Exception:
+    """A failed recording write as the error the user can act on: ENOSPC when the disk is
+    full, else a RunFailure naming the file."""
+    from cwa.errors import RunFailure
+
+    try:
+        st = os.statvfs(tmp.parent)
+        full = st.f_bavail * st.f_frsize < (1 << 20)
+    except OSError:
+        full = False
+    if full:
+        return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+    return RunFailure(f"{path}: writing the recording failed ({e})")
+
+
 @contextlib.contextmanager
 def recording(
     path: str | Path,
@@ -117,13 +147,18 @@ def recording(
         try:
             rec.set_sinks(rr.FileSink(str(tmp)))
             yield rec
-            rec.flush()
+            try:
+                rec.flush()
+            except RuntimeError as e:  # the SDK's file writer died (disk full, I/O error)
+                raise _write_error(tmp, path, e) from None
         finally:
             # disconnect() closes the file sink and writes the footer; after it the file is
             # whole. A signal inside it must not skip the cleanup (it once leaked the
             # temporary .rrd): deferred to after it.
             with signals_deferred():
                 rec.disconnect()
+        if not _complete(tmp):
+            raise _write_error(tmp, path, RuntimeError("the recording has no end marker"))
     if view:
         if rs is not None:
             rs.after_commit(lambda: spawn_viewer(path))

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from bench.records.flightdata import AXES, AXIS_UNITS, FlightData
+from cwa.errors import InputError
 
 
 @dataclass(frozen=True)
@@ -28,7 +30,10 @@ def psd(fd: FlightData, segment_s: float = 20.0) -> Spectrum:
     """
     from scipy.signal import welch
 
-    n = max(8, min(len(fd.t), int(round(segment_s * fd.rate_hz))))
+    if not (isinstance(segment_s, int | float) and math.isfinite(segment_s) and segment_s > 0):
+        raise InputError(f"--segment-s must be a positive number of seconds, got {segment_s!r}")
+    # at least 8 samples per segment, at most the record (a record of 2-7 rows: one segment)
+    n = min(len(fd.t), max(8, int(round(min(segment_s * fd.rate_hz, 1e12)))))
     x = np.column_stack([fd.f_AA, fd.omega_AA])
     f, P = welch(x, fs=fd.rate_hz, window="hann", nperseg=n, noverlap=n // 2,
                  detrend="constant", scaling="density", axis=0)

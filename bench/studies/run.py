@@ -16,7 +16,7 @@ from bench.records.flightdata import FlightData, resample
 from bench.records.output import axis_columns
 from bench.safety.usage import run_envelope
 from bench.studies.agreement import compare_axes
-from cwa.errors import InputError
+from cwa.errors import RunFailure
 from cwa.frames import G0
 from cwa.motion_set import MotionSet
 
@@ -185,11 +185,21 @@ def log_run_rrd(rec, r: RunResult) -> None:
 
 
 def check_finite_summary(summary: dict) -> None:
-    """A measured number that is not finite is a failed run, not a result."""
+    """A measured number that is not finite is a failed run (RunFailure, exit 1), not a
+    result -- unless it is undefined by definition: a motionless axis's normalised VMPE
+    (``cwa.vmpe``; run.json says why, under ``vmpe.*.undefined``)."""
+    allowed = set()
+    for src, top in (("measured", "vmpe_norm"), ("predicted", "vmpe_norm_predicted")):
+        und = summary.get("vmpe", {}).get(src, {}).get("undefined", {})
+        allowed |= {f"vmpe.{src}.{k}" for k in und}
+        if "VMPE_norm" in und:
+            allowed.add(top)
+
     def walk(x, path):
         if isinstance(x, dict):
             for k, v in x.items():
-                walk(v, f"{path}.{k}")
-        elif isinstance(x, float) and not math.isfinite(x) and "delay" not in path:
-            raise InputError(f"run produced a non-finite {path.lstrip('.')}")
+                walk(v, f"{path}.{k}" if path else k)
+        elif (isinstance(x, float) and not math.isfinite(x) and "delay" not in path
+              and path not in allowed):
+            raise RunFailure(f"the run produced a non-finite {path}")
     walk({k: v for k, v in summary.items() if k != "comparison"}, "")
