@@ -213,7 +213,7 @@ IDENTITY = Modal(phi=np.zeros(2), gam=np.zeros(2), c=np.zeros(2), d=1.0, xi0=np.
 # --- the compiled kernel ----------------------------------------------------------------------
 @njit(cache=True, nogil=True)
 def _kernel(xf, xw, phi, gam, cc, dd, xi0, rest, thr, mode, store, out, ref, do_acc, acc,
-            bad):  # pragma: no cover - compiled
+            bad, zst, fresh):  # pragma: no cover - compiled
     """Two-mode filter per channel over (B, N, 3) specific force ``xf`` (channels 0-2) and
     angular rate ``xw`` (channels 3-5), optional threshold, store (B, N, 6) and/or accumulate
     the squared difference to ``ref`` (N, 6) into ``acc`` (B, 6). ``bad[b]`` is set when
@@ -223,17 +223,26 @@ def _kernel(xf, xw, phi, gam, cc, dd, xi0, rest, thr, mode, store, out, ref, do_
     signals score exactly 0, the no-motion set exactly 1; ``_sq_err_kernel``, the hot path
     for accumulation without thresholds, repeats the same expressions and is tested bit-equal).
     Time is the outer loop and the six channels the inner one: six independent recursions
-    side by side in one pass over each record."""
+    side by side in one pass over each record.
+
+    ``zst`` (B, 2, 6): the two modal states per channel after the record (in place); with
+    ``fresh`` false the record continues an earlier chunk from ``zst`` and ``acc`` (the
+    running sums), bit-equal to one pass over both chunks."""
     B, N = xf.shape[0], xf.shape[1]
     z1 = np.empty(6)
     z2 = np.empty(6)
     s = np.empty(6)
     for bi in range(B):
         for c in range(6):
-            x0 = xf[bi, 0, c] if c < 3 else xw[bi, 0, c - 3]
-            z1[c] = xi0[c, 0] * x0
-            z2[c] = xi0[c, 1] * x0
-            s[c] = 0.0
+            if fresh:
+                x0 = xf[bi, 0, c] if c < 3 else xw[bi, 0, c - 3]
+                z1[c] = xi0[c, 0] * x0
+                z2[c] = xi0[c, 1] * x0
+                s[c] = 0.0
+            else:
+                z1[c] = zst[bi, 0, c]
+                z2[c] = zst[bi, 1, c]
+                s[c] = acc[bi, c] if do_acc else 0.0
         for k in range(N):
             for c in range(6):
                 u = xf[bi, k, c] if c < 3 else xw[bi, k, c - 3]
@@ -259,8 +268,10 @@ def _kernel(xf, xw, phi, gam, cc, dd, xi0, rest, thr, mode, store, out, ref, do_
                 if do_acc:
                     e = ref[k, c] - y
                     s[c] += e * e
-        if do_acc:
-            for c in range(6):
+        for c in range(6):
+            zst[bi, 0, c] = z1[c]
+            zst[bi, 1, c] = z2[c]
+            if do_acc:
                 acc[bi, c] = s[c]
 
 
@@ -378,15 +389,20 @@ def _same_model_per_group(ch: Channels) -> bool:
 
 
 def run_channels(ch: Channels, f: np.ndarray, omega: np.ndarray, *, store: bool = True,
-                 ref: np.ndarray | None = None, names: tuple[str, str] = ("f", "omega")
+                 ref: np.ndarray | None = None, names: tuple[str, str] = ("f", "omega"),
+                 state: ChannelState | None = None
                  ) -> tuple[np.ndarray | None, np.ndarray | None]:
     """Filter f and omega (..., N, 3) (same leading shape) through ``ch``.
 
     A non-finite input raises InputError naming the first one (``names`` label the two).
 
     Returns (y (..., N, 6) or None, sum over time of (ref - y)^2 (..., 6) or None), ``ref``
-    being (N, 6) (e.g. the stored output of an aircraft record).
+    being (N, 6) (e.g. the stored output of an aircraft record). ``state``: continue a record
+    given in chunks (filter states and the sums carried in it, in place; bit-equal to one
+    call over the whole record); the returned sums are then the running totals.
     """
+    if state is not None:
+        return _run_chunk(ch, f, omega, store, ref, names, state)
     if f.shape != omega.shape:
         raise InputError(f"f {f.shape} and omega {omega.shape} differ in shape")
     lead, N = f.shape[:-2], f.shape[-2]
@@ -405,11 +421,47 @@ def run_channels(ch: Channels, f: np.ndarray, omega: np.ndarray, *, store: bool 
         run_chunks(chunk, Bn)
     else:
         _kernel(xf, xw, ch.phi, ch.gam, ch.c, ch.d, ch.xi0, ch.rest, ch.thr, ch.mode, store,
-                out, refa, do_acc, acc, bad)
+                out, refa, do_acc, acc, bad, np.empty((Bn, 2, 6)), True)
     if bad.any():
         raise InputError(_first_nonfinite(names, f, omega))
     return (out.reshape(lead + (N, 6)) if store else None,
             acc.reshape(lead + (6,)) if do_acc else None)
+
+
+@dataclass
+class ChannelState:
+    """The perception filters' modal states (B, 2, 6) and squared-error sums (B, 6) between
+    chunks of a record (:func:`run_channels` with ``state``)."""
+
+    z: np.ndarray
+    acc: np.ndarray
+    fresh: bool = True
+
+    @classmethod
+    def new(cls, B: int = 1) -> ChannelState:
+        return cls(np.zeros((B, 2, 6)), np.zeros((B, 6)))
+
+
+def _run_chunk(ch, f, omega, store, ref, names, state: ChannelState):
+    if f.shape != omega.shape:
+        raise InputError(f"f {f.shape} and omega {omega.shape} differ in shape")
+    lead, N = f.shape[:-2], f.shape[-2]
+    xf = np.ascontiguousarray(f.reshape((-1, N, 3)), dtype=float)
+    xw = np.ascontiguousarray(omega.reshape((-1, N, 3)), dtype=float)
+    Bn = xf.shape[0]
+    if state.z.shape[0] != Bn:
+        raise InputError(f"channel state for {state.z.shape[0]} records, got {Bn}")
+    out = np.empty((Bn, N, 6)) if store else np.empty((1, 1, 6))
+    do_acc = ref is not None
+    refa = np.ascontiguousarray(ref, dtype=float) if do_acc else np.zeros((1, 6))
+    bad = np.zeros(Bn, dtype=np.int64)
+    _kernel(xf, xw, ch.phi, ch.gam, ch.c, ch.d, ch.xi0, ch.rest, ch.thr, ch.mode, store, out,
+            refa, do_acc, state.acc, bad, state.z, state.fresh)
+    state.fresh = False
+    if bad.any():
+        raise InputError(_first_nonfinite(names, f, omega))
+    return (out.reshape(lead + (N, 6)) if store else None,
+            state.acc.reshape(lead + (6,)).copy() if do_acc else None)
 
 
 @dataclass(frozen=True)

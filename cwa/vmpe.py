@@ -53,6 +53,7 @@ from .frames import G0
 from .perception import (
     F_AXES,
     OMEGA_AXES,
+    ChannelState,
     Thresholds,
     as_signal,
     channels,
@@ -222,6 +223,12 @@ def vmpe(f_A, omega_A, f_S, omega_S, dt: float, *, perceived: bool = True,
     no_f = np.broadcast_to(np.array([0.0, 0.0, -g]), (N, 3))
     _, ss_no = run_channels(ch, no_f, np.zeros((N, 3)), store=False, ref=pA)
     _, ss = run_channels(ch, f_S, omega_S, store=False, ref=pA, names=("f_S", "omega_S"))
+    return _from_sums(ss, ss_no, N, i_f, i_w, axes_f, axes_omega, perceived, thresholds)
+
+
+def _from_sums(ss, ss_no, N, i_f, i_w, axes_f, axes_omega, perceived, thresholds) -> VMPE:
+    """Eqs 2.23-2.26 and 4.3-4.7 from the squared-error sums of the simulator records ``ss``
+    (..., 6) and the no-motion baseline ``ss_no`` (6,) over N samples."""
     ss_f, ss_w, ss_no_f, ss_no_w = ss[..., :3], ss[..., 3:], ss_no[:3], ss_no[3:]
 
     rmse_f, rmse_w = np.sqrt(ss_f / N), np.sqrt(ss_w / N)  # eqs 2.23, 2.24
@@ -241,6 +248,62 @@ def vmpe(f_A, omega_A, f_S, omega_S, dt: float, *, perceived: bool = True,
                 VMPE_norm_omega=np.asarray(Vn_w), VMPE_norm=np.asarray(_eq_4_7(Vn_f, Vn_w)),
                 axes_f=tuple(axes_f), axes_omega=tuple(axes_omega), perceived=perceived,
                 thresholds=not (thresholds is False or thresholds is None))
+
+
+class VMPEStream:
+    """:func:`vmpe` of simulator records against an aircraft record that arrive in chunks, in
+    bounded memory: the perception filters' states and the squared-error sums are carried
+    from chunk to chunk (bit-equal to :func:`vmpe` over the whole records, tested). No head
+    transfer (``R_A``/``R_S``) and no thresholds.
+
+    ``push(f_A, omega_A, sims, keep)`` takes the next (n, 3) aircraft samples and, for each
+    of the ``n_sim`` simulator records, its (f_S, omega_S) samples; with ``keep`` it returns
+    the perceived signals ((n, 6) aircraft, then one per record: otoliths x, y, z, canals
+    p, q, r), else None. :meth:`result` gives one :class:`VMPE` per simulator record.
+    """
+
+    def __init__(self, dt: float, n_sim: int, *, perceived: bool = True, hold: str = "foh",
+                 axes_f: Sequence[str] = F_AXES, axes_omega: Sequence[str] = OMEGA_AXES,
+                 g: float = G0):
+        if not (math.isfinite(dt) and dt > 0):
+            raise InputError(f"sample time dt must be > 0 s, got {dt!r}")
+        self._i_f = _axis_index(axes_f, F_AXES, "axes_f")
+        self._i_w = _axis_index(axes_omega, OMEGA_AXES, "axes_omega")
+        self._axes = (tuple(axes_f), tuple(axes_omega))
+        self._ch = channels(dt, perceived=perceived, hold=hold, g=g)
+        self._perceived, self._g = perceived, float(g)
+        self._air, self._no = ChannelState.new(), ChannelState.new()
+        self._sims = [ChannelState.new() for _ in range(n_sim)]
+        self.samples = 0
+
+    def push(self, f_A, omega_A, sims, keep: bool = False):
+        f_A, omega_A = as_signal("f_A", f_A), as_signal("omega_A", omega_A)
+        n = f_A.shape[0]
+        if len(sims) != len(self._sims):
+            raise InputError(f"VMPEStream: {len(sims)} simulator records, expected "
+                             f"{len(self._sims)}")
+        ch = self._ch
+        pA, _ = run_channels(ch, f_A, omega_A, names=("f_A", "omega_A"), state=self._air)
+        no_f = np.broadcast_to(np.array([0.0, 0.0, -self._g]), (n, 3))
+        run_channels(ch, no_f, np.zeros((n, 3)), store=False, ref=pA, state=self._no)
+        kept = [pA] if keep else None
+        for (f_S, omega_S), st in zip(sims, self._sims, strict=True):
+            f_S, omega_S = as_signal("f_S", f_S), as_signal("omega_S", omega_S)
+            if f_S.shape != (n, 3) or omega_S.shape != (n, 3):
+                raise InputError(f"VMPEStream: simulator chunk {f_S.shape}/{omega_S.shape}, "
+                                 f"aircraft chunk ({n}, 3)")
+            y, _ = run_channels(ch, f_S, omega_S, store=keep, ref=pA,
+                                names=("f_S", "omega_S"), state=st)
+            if keep:
+                kept.append(y)
+        self.samples += n
+        return kept
+
+    def result(self) -> list[VMPE]:
+        if self.samples == 0:
+            raise InputError("VMPEStream: no samples")
+        return [_from_sums(st.acc[0], self._no.acc[0], self.samples, self._i_f, self._i_w,
+                           *self._axes, self._perceived, False) for st in self._sims]
 
 
 def _eq_4_7(Vn_f, Vn_w):

@@ -72,10 +72,54 @@ def _hp_step(m, bp, u, xi, xn, hp_Phi, hp_Gam, hp_C, hp_D, y):  # pragma: no cov
     xi[m, 2] = G[2] * u + P[2, 0] * x0 + P[2, 1] * x1 + P[2, 2] * x2
 
 
+# the kernel's state between chunks, per set: xi (6x3), xl (2x2), beta, beta', beta' at k-1
+# and k-2 (3 each), tilt (2), the last leg lengths (6)
+NSTATE = 18 + 4 + 3 + 3 + 3 + 3 + 2 + 6
+
+
+@njit(cache=True, nogil=True)
+def _load_state(s, xi, xl, beta, betad, bd1, bd2, tilt, Lprev):  # pragma: no cover
+    i = 0
+    for a in range(6):
+        for j in range(3):
+            xi[a, j] = s[i]
+            i += 1
+    for a in range(2):
+        for j in range(2):
+            xl[a, j] = s[i]
+            i += 1
+    for v in (beta, betad, bd1, bd2, tilt, Lprev):
+        for j in range(v.shape[0]):
+            v[j] = s[i]
+            i += 1
+
+
+@njit(cache=True, nogil=True)
+def _store_state(s, xi, xl, beta, betad, bd1, bd2, tilt, Lprev):  # pragma: no cover
+    i = 0
+    for a in range(6):
+        for j in range(3):
+            s[i] = xi[a, j]
+            i += 1
+    for a in range(2):
+        for j in range(2):
+            s[i] = xl[a, j]
+            i += 1
+    for v in (beta, betad, bd1, bd2, tilt, Lprev):
+        for j in range(v.shape[0]):
+            s[i] = v[j]
+            i += 1
+
+
 @njit(cache=True, nogil=True)
 def _kernel(f, w, g, dt, hp_Phi, hp_Gam, hp_C, hp_D, hp_X0, lp_Phi, lp_Gam, lp_C, lp_D,
             lp_X0, rate, exact, do_rec, rec, env, nlim, do_legs, Bj, Pj,
-            legenv, do_spl, spl):  # pragma: no cover - compiled
+            legenv, do_spl, spl, cst, kst, final, bdd_prev):  # pragma: no cover - compiled
+    # cst (B, NSTATE) / kst (B,): the state after the kst samples of earlier chunks (kst 0: a
+    # fresh record, filters at rest, envelope empty), updated in place; final: this chunk ends
+    # the record (only then is the last sample's angular acceleration the backward
+    # difference; otherwise it needs the next chunk's first rate, which then writes it to
+    # bdd_prev (B, 3) for the caller and into the envelope)
     Bi, N = f.shape[0], f.shape[1]
     Bp = hp_Phi.shape[0]
     B = max(Bi, Bp)
@@ -106,21 +150,26 @@ def _kernel(f, w, g, dt, hp_Phi, hp_Gam, hp_C, hp_D, hp_X0, lp_Phi, lp_Gam, lp_C
         bi = b if Bi > 1 else 0
         bp = b if Bp > 1 else 0
         r = rate[bp]
-        beta[:] = 0.0
-        betad[:] = 0.0
-        tilt[:] = 0.0
-        for m in range(6):
-            env[b, 0, m] = -np.inf
-            env[b, 1, m] = np.inf
-            env[b, 2, m] = 0.0
-            env[b, 3, m] = 0.0
-        nlim[b] = 0
-        if do_legs:
-            for j in range(6):
-                legenv[b, 0, j] = -np.inf
-                legenv[b, 1, j] = np.inf
-                legenv[b, 2, j] = 0.0
+        k0 = kst[b]
+        if k0 == 0:
+            beta[:] = 0.0
+            betad[:] = 0.0
+            tilt[:] = 0.0
+            for m in range(6):
+                env[b, 0, m] = -np.inf
+                env[b, 1, m] = np.inf
+                env[b, 2, m] = 0.0
+                env[b, 3, m] = 0.0
+            nlim[b] = 0
+            if do_legs:
+                for j in range(6):
+                    legenv[b, 0, j] = -np.inf
+                    legenv[b, 1, j] = np.inf
+                    legenv[b, 2, j] = 0.0
+        else:
+            _load_state(cst[b], xi, xl, beta, betad, bd1, bd2, tilt, Lprev)
         for k in range(N):
+            kg = k0 + k  # index in the whole record
             f0, f1, f2 = f[bi, k, 0], f[bi, k, 1], f[bi, k, 2]
             w0, w1, w2 = w[bi, k, 0], w[bi, k, 1], w[bi, k, 2]
             # --- rotational channel: T_S (eq. 2.14) at beta_S extrapolated from the last
@@ -133,7 +182,7 @@ def _kernel(f, w, g, dt, hp_Phi, hp_Gam, hp_C, hp_D, hp_X0, lp_Phi, lp_Gam, lp_C
             u[4] = cf * w1 - sf * w2
             u[5] = (sf * w1 + cf * w2) * sec
             uf[0], uf[1] = f0, f1
-            if k == 0:  # filters at rest before the first sample
+            if kg == 0:  # filters at rest before the first sample
                 for m in range(3, 6):
                     for j in range(3):
                         xi[m, j] = -hp_X0[bp, m, j] * u[m]
@@ -200,7 +249,7 @@ def _kernel(f, w, g, dt, hp_Phi, hp_Gam, hp_C, hp_D, hp_X0, lp_Phi, lp_Gam, lp_C
             u[0] = l00 * f0 + l01 * f1 + l02 * f2
             u[1] = l10 * f0 + l11 * f1 + l12 * f2
             u[2] = l20 * f0 + l21 * f1 + l22 * f2 + g
-            if k == 0:
+            if kg == 0:
                 for m in range(3):
                     for j in range(3):
                         xi[m, j] = -hp_X0[bp, m, j] * u[m]
@@ -262,27 +311,32 @@ def _kernel(f, w, g, dt, hp_Phi, hp_Gam, hp_C, hp_D, hp_X0, lp_Phi, lp_Gam, lp_C
                         legenv[b, 0, j] = L
                     if L < legenv[b, 1, j]:
                         legenv[b, 1, j] = L
-                    if k >= 1:
+                    if kg >= 1:
                         ld = abs(L - Lprev[j]) / dt
                         if ld > legenv[b, 2, j]:
                             legenv[b, 2, j] = ld
                     Lprev[j] = L
-            # angular acceleration: central difference, one sample behind (np.gradient)
-            if k >= 1:
+            # angular acceleration: central difference, one sample behind (np.gradient);
+            # the sample behind may be the previous chunk's last (k == 0): to bdd_prev
+            if kg >= 1:
                 for i in range(3):
-                    if k == 1:
+                    if kg == 1:
                         bdd = (betad[i] - bd1[i]) / dt
-                        if do_rec:
-                            rec[b, 15 + i, 0] = bdd
-                        if abs(bdd) > env[b, 3, 3 + i]:
-                            env[b, 3, 3 + i] = abs(bdd)
-                    if k >= 2:
-                        bdd = (betad[i] - bd2[i]) / (2.0 * dt)
-                        if do_rec:
+                        if k == 0:
+                            bdd_prev[b, i] = bdd
+                        elif do_rec:
                             rec[b, 15 + i, k - 1] = bdd
                         if abs(bdd) > env[b, 3, 3 + i]:
                             env[b, 3, 3 + i] = abs(bdd)
-                    if k == N - 1:
+                    if kg >= 2:
+                        bdd = (betad[i] - bd2[i]) / (2.0 * dt)
+                        if k == 0:
+                            bdd_prev[b, i] = bdd
+                        elif do_rec:
+                            rec[b, 15 + i, k - 1] = bdd
+                        if abs(bdd) > env[b, 3, 3 + i]:
+                            env[b, 3, 3 + i] = abs(bdd)
+                    if final and k == N - 1:
                         bdd = (betad[i] - bd1[i]) / dt
                         if do_rec:
                             rec[b, 15 + i, k] = bdd
@@ -291,13 +345,15 @@ def _kernel(f, w, g, dt, hp_Phi, hp_Gam, hp_C, hp_D, hp_X0, lp_Phi, lp_Gam, lp_C
             for i in range(3):
                 bd2[i] = bd1[i]
                 bd1[i] = betad[i]
-        if N == 1:
+        if final and k0 + N == 1:
             for i in range(3):
                 if do_rec:
                     rec[b, 15 + i, 0] = 0.0
                 env[b, 3, 3 + i] = 0.0
         if do_spl:
             peak_acc_rows(ps, dt, scp, sd, spl[b])
+        _store_state(cst[b], xi, xl, beta, betad, bd1, bd2, tilt, Lprev)
+        kst[b] = k0 + N
 
 
 @dataclass(frozen=True)
@@ -432,13 +488,21 @@ def _joints(legs) -> tuple[np.ndarray, np.ndarray]:
     return Bj, Pj
 
 
-def _call(f, w, bank, g, tilt, B, record, legs=None, spline=False):
+def _call(f, w, bank, g, tilt, B, record, legs=None, spline=False, state=None):
+    """One pass of the kernel; ``state``: a :class:`_ChunkState` to continue (chunked runs;
+    its env and counters are carried in place), or None for a whole record."""
     N = f.shape[1]
     # channel-major (B, NCH, N): every channel of a set is contiguous in time, which is how
     # the consumers (perception filters, VMPE, PSD, logging) stream through it
     rec = np.zeros((B, NCH, N)) if record else np.zeros((1, NCH, 1))
-    env = np.zeros((B, 4, 6))
-    nlim = np.zeros(B, dtype=np.int64)
+    if state is None:
+        env = np.zeros((B, 4, 6))
+        nlim = np.zeros(B, dtype=np.int64)
+        st, kst = np.zeros((B, NSTATE)), np.zeros(B, dtype=np.int64)
+        final, bdd_prev = True, np.zeros((B, 3))
+    else:
+        env, nlim, st, kst = state.env, state.nlim, state.st, state.kst
+        final, bdd_prev = state.final, state.bdd_prev
     if legs is None:
         Bj = Pj = np.zeros((6, 3))
         legenv = np.zeros((1, 3, 6))
@@ -457,7 +521,8 @@ def _call(f, w, bank, g, tilt, B, record, legs=None, spline=False):
 
         _kernel(part(f), part(w), float(g), float(bank.dt), *(part(a) for a in bk),
                 tilt == "exact", record, part(rec), env[lo:hi], nlim[lo:hi], legs is not None,
-                Bj, Pj, part(legenv), spline, part(spl))
+                Bj, Pj, part(legenv), spline, part(spl), st[lo:hi], kst[lo:hi], final,
+                bdd_prev[lo:hi])
 
     run_chunks(chunk, B)
     return rec, env, nlim, (legenv if legs is not None else None), (spl if spline else None)
@@ -481,12 +546,87 @@ def run(f_AA, omega_AA, dt: float, motion_sets, *, hold: str = "foh", tilt: str 
     f, w, bank, B, names = _prepare(f_AA, omega_AA, dt, motion_sets, hold, tilt, g)
     rec, env, nlim, _, _ = _call(f, w, bank, g, tilt, B, True)
     single = B == 1 and (isinstance(motion_sets, MotionSet) and np.ndim(f_AA) == 2)
+    return _result(rec, np.arange(f.shape[1]) * dt, names, env, nlim, single)
+
+
+def _result(rec, t, names, env, nlim, single: bool) -> CWAResult:
     sl = (lambda a: a[0]) if single else (lambda a: a)
     chans = {k: sl(rec[:, a:b, :].transpose(0, 2, 1)) for k, (a, b) in _CH.items()}
     chans["tilt_limited"] = chans["tilt_limited"][..., 0] > 0.5
-    t = np.arange(f.shape[1]) * dt
     return CWAResult(t=t, names=names, **chans,
                      envelope=Envelope(names, env[:, 0], env[:, 1], env[:, 2], env[:, 3], nlim))
+
+
+@dataclass
+class _ChunkState:
+    """What the kernel carries from one chunk of a record to the next (``_call``)."""
+
+    env: np.ndarray  # (B, 4, 6) envelope so far
+    nlim: np.ndarray  # (B,) tilt-limited samples so far
+    st: np.ndarray  # (B, NSTATE) filter states, attitude, rates
+    kst: np.ndarray  # (B,) samples done
+    final: bool = False
+    bdd_prev: np.ndarray | None = None  # (B, 3) the previous chunk's last angular acc.
+
+
+class ChunkedCWA:
+    """:func:`run` over a record that arrives in consecutive chunks, in bounded memory: the
+    filter states, attitude, rate history and envelope are carried from chunk to chunk, so
+    the outputs are bit-equal to one :func:`run` over the whole record (tested).
+
+    ``push(f_AA, omega_AA, final)`` takes the next (N, 3) samples (``final=True`` with the
+    last chunk) and returns a :class:`CWAResult` of the samples that are complete. The output
+    lags the input by one sample: a sample's angular acceleration is the central difference
+    of its neighbours' rates, so the last sample of a chunk is held back until the next chunk
+    (or ``final``) arrives. ``t`` counts from the record's first sample; the returned
+    ``envelope`` is the envelope so far (the record's once ``final`` was pushed).
+    One motion set (a MotionSet: arrays (n, ...)) or B sets ((B, n, ...)).
+    """
+
+    def __init__(self, dt: float, motion_sets, *, hold: str = "foh", tilt: str = "exact",
+                 g: float = G0):
+        z = np.zeros((1, 3))
+        zf = z + np.array([0.0, 0.0, -g])
+        _, _, self._bank, self._B, self._names = _prepare(zf, z, dt, motion_sets, hold, tilt, g)
+        self._single = self._B == 1 and isinstance(motion_sets, MotionSet)
+        self._dt, self._tilt, self._g = float(dt), tilt, float(g)
+        B = self._B
+        self._state = _ChunkState(env=np.zeros((B, 4, 6)), nlim=np.zeros(B, dtype=np.int64),
+                                  st=np.zeros((B, NSTATE)), kst=np.zeros(B, dtype=np.int64),
+                                  bdd_prev=np.zeros((B, 3)))
+        self._pending = None  # (B, NCH, 1): the held-back sample
+        self._released = 0
+        self._done = False
+
+    @property
+    def samples_in(self) -> int:
+        return int(self._state.kst[0])
+
+    def push(self, f_AA, omega_AA, final: bool = False) -> CWAResult:
+        if self._done:
+            raise InputError("ChunkedCWA: the record already ended (final chunk pushed)")
+        f = _check_signal("f_AA", f_AA, None)
+        w = _check_signal("omega_AA", omega_AA, f.shape[1])
+        if f.shape[0] not in (1, self._B) or w.shape[0] != f.shape[0]:
+            raise InputError(f"ChunkedCWA: input batch {f.shape[0]} for {self._B} sets")
+        self._state.final = bool(final)
+        rec, env, nlim, _, _ = _call(f, w, self._bank, self._g, self._tilt, self._B, True,
+                                     state=self._state)
+        parts = []
+        if self._pending is not None:
+            self._pending[:, 15:18, 0] = self._state.bdd_prev
+            parts.append(self._pending)
+        if final:
+            parts.append(rec)
+            self._pending, self._done = None, True
+        else:
+            parts.append(rec[:, :, :-1])
+            self._pending = rec[:, :, -1:].copy()
+        out = np.concatenate(parts, axis=2)
+        k0 = self._released
+        self._released += out.shape[2]
+        t = (k0 + np.arange(out.shape[2])) * self._dt
+        return _result(out, t, self._names, env.copy(), nlim.copy(), self._single)
 
 
 def envelope(f_AA, omega_AA, dt: float, motion_sets, *, hold: str = "foh",

@@ -46,14 +46,14 @@ Back end (platform poses resampled to the 1 ms physics grid, SPEC pose conventio
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
 
 from bench.physics.geometry import Geometry, default_geometry
 from bench.physics.kinematics import leg_lengths
-from bench.safety.shell import ShellEvent, ShellParams, events_from_flags, load_params, runs
+from bench.safety.shell import EventStream, ShellEvent, ShellParams, load_params
 from cwa.frames import G0, L_IS
 from cwa.limits import DOFS, aves_limits
 
@@ -64,11 +64,13 @@ _BIT_NAMES = ((_ACC, "acceleration"), (_VEL, "velocity"), (_STROKE, "stroke"))
 
 @njit(cache=True, nogil=True)
 def _track(r, dt, lo, hi, vmax, amax, ab, Jac, vleg, G, fs, fmax, x_out,
-           bits):  # pragma: no cover
+           bits, st, fresh):  # pragma: no cover
     # per-channel limits: lo, hi, vmax, amax, ab are arrays (J,); Jac (K, M, J) maps channel
     # velocities to leg velocities, each kept within vleg; G (K, M, J) maps channel
     # accelerations to leg forces and fs (K, M) is the static leg force, their sum kept within
-    # fmax (pose filter; all empty for the legs)
+    # fmax (pose filter; all empty for the legs). st (2, J): the state (x, v) after the last
+    # sample, in place; with fresh false the filter continues from it at r[0] (the previous
+    # chunk's last reference sample: chunks overlap by one sample, see _TrackStream)
     K, J = r.shape
     x = np.empty(J)
     v = np.zeros(J)
@@ -76,7 +78,12 @@ def _track(r, dt, lo, hi, vmax, amax, ab, Jac, vleg, G, fs, fmax, x_out,
     up = np.empty(J)
     dn = np.empty(J)
     for j in range(J):
-        x[j] = min(max(r[0, j], lo[j]), hi[j])  # start at rest inside the stroke
+        if fresh:
+            x[j] = min(max(r[0, j], lo[j]), hi[j])  # start at rest inside the stroke
+            v[j] = 0.0
+        else:
+            x[j] = st[0, j]
+            v[j] = st[1, j]
         x_out[0, j] = x[j]
         bits[0, j] = 0
     for k in range(K - 1):
@@ -146,20 +153,37 @@ def _track(r, dt, lo, hi, vmax, amax, ab, Jac, vleg, G, fs, fmax, x_out,
             x[j] = x[j] + vn * dt
             x_out[k + 1, j] = x[j]
             bits[k + 1, j] = b
+    for j in range(J):
+        st[0, j] = x[j]
+        st[1, j] = v[j]
 
 
-def track_legs(r: np.ndarray, dt: float, params: ShellParams) -> tuple[np.ndarray, np.ndarray]:
+def track_legs(r: np.ndarray, dt: float, params: ShellParams, state=None
+               ) -> tuple[np.ndarray, np.ndarray]:
     """Leg-limit tracking filter (module docstring) of references ``r`` (K, 6) [m] sampled
     every ``dt`` [s]. Returns the commands (K, 6) [m] and, per step, the bit of the limit
-    that bound the step into it (1 acceleration, 2 velocity, 4 stroke braking, 0 none)."""
+    that bound the step into it (1 acceleration, 2 velocity, 4 stroke braking, 0 none).
+    ``state``: a :class:`TrackState` to continue from (unless fresh, r[0] is the previous
+    chunk's last reference) and to leave the final (x, v) in; None: a fresh record."""
     r = np.ascontiguousarray(r, dtype=float)
     x = np.empty_like(r)
     bits = np.zeros(r.shape, np.int8)
     one = np.ones(r.shape[1])
+    st = state or TrackState()
     _track(r, float(dt), params.leg_lo * one, params.leg_hi * one, params.v_max * one,
            params.a_max * one, params.a_brake * one, np.zeros((0, 6, 6)), 0.0,
-           np.zeros((0, 6, 6)), np.zeros((0, 6)), 0.0, x, bits)
+           np.zeros((0, 6, 6)), np.zeros((0, 6)), 0.0, x, bits, st.xv, st.fresh)
+    st.fresh = False
     return x, bits
+
+
+@dataclass
+class TrackState:
+    """A tracking filter's (x, v) per channel after the last sample, and whether the record
+    has not started yet."""
+
+    xv: np.ndarray = field(default_factory=lambda: np.zeros((2, 6)))
+    fresh: bool = True
 
 
 def payload_force_maps(pose, J, geom: Geometry) -> tuple[np.ndarray, np.ndarray]:
@@ -208,7 +232,7 @@ _FAR = 1e9  # "no end" for the pose filter's excursion (reach is handled by reac
 
 
 def track_pose(pose: np.ndarray, dt: float, params: ShellParams,
-               geom: Geometry | None = None, *, jac_pose=None
+               geom: Geometry | None = None, *, jac_pose=None, state=None
                ) -> tuple[np.ndarray, np.ndarray]:
     """The same tracking filter on the six pose DoFs (K, 6) with Table 2.5's velocity and
     acceleration limits per DoF (cwa/data/aves_limits.toml; braking at half the acceleration
@@ -218,7 +242,8 @@ def track_pose(pose: np.ndarray, dt: float, params: ShellParams,
     order, Jacobian at ``jac_pose``, default ``pose``) are kept within the shell's leg
     velocity limit the same way, so that the leg
     filter after IK seldom has to act on its own (each leg alone would distort the motion).
-    Returns the filtered poses and the binding-limit bits (K, 6)."""
+    Returns the filtered poses and the binding-limit bits (K, 6). ``state``: as for
+    :func:`track_legs`."""
     from bench.physics.kinematics import jacobian
 
     lim = aves_limits()
@@ -229,11 +254,37 @@ def track_pose(pose: np.ndarray, dt: float, params: ShellParams,
     jp = r if jac_pose is None else np.asarray(jac_pose, float)
     J = jacobian(jp[:, :3], jp[:, 3:], geom or default_geometry())
     G, fs = payload_force_maps(jp, J, geom or default_geometry())
+    st = state or TrackState()
     _track(r, float(dt), -far, far, np.array(lim.velocity, float),
            np.array(lim.acceleration, float),
            params.pose_brake_fraction * np.array(lim.acceleration, float),
-           np.ascontiguousarray(J), params.v_max, G, fs, params.force_allow, x, bits)
+           np.ascontiguousarray(J), params.v_max, G, fs, params.force_allow, x, bits, st.xv,
+           st.fresh)
+    st.fresh = False
     return x, bits
+
+
+class _TrackStream:
+    """A tracking filter (``track(r, jac_pose, state)``) over a record in chunks: each chunk
+    is run with the previous chunk's last reference sample in front (the step into a sample
+    uses the reference and Jacobian of the one before), from the carried state."""
+
+    def __init__(self, track):
+        self.track = track
+        self.state = TrackState()
+        self.prev = None  # (r, jac_pose) of the last sample so far
+
+    def push(self, r: np.ndarray, jp: np.ndarray | None = None):
+        jp = r if jp is None else jp
+        if self.prev is None:
+            x, bits = self.track(r, jp, self.state)
+        else:
+            pr, pj = self.prev
+            x, bits = self.track(np.concatenate([pr, r]), np.concatenate([pj, jp]),
+                                 self.state)
+            x, bits = x[1:], bits[1:]
+        self.prev = (r[-1:].copy(), jp[-1:].copy())
+        return x, bits
 
 
 def _inside(L, params: ShellParams) -> np.ndarray:
@@ -359,59 +410,104 @@ class BackEndResult:
 def back_end(t, S_I, beta_S, geom: Geometry | None = None, params: ShellParams | None = None,
              *, emergency_at: float | None = None) -> BackEndResult:
     """Protect poses (K, 3) + (K, 3) on a uniform grid ``t`` [s] (module docstring)."""
-    geom = geom or default_geometry()
-    p = params or load_params(geom)
     t = np.asarray(t, float)
-    dt = float(t[1] - t[0])
+    be = BackEndStream(float(t[1] - t[0]), geom, params, t0=float(t[0]),
+                       emergency_at=emergency_at)
     pose = np.concatenate([np.asarray(S_I, float), np.asarray(beta_S, float)], axis=1)
-    ev: list[ShellEvent] = []
-    # 1. pose filter: Table 2.5 velocity/acceleration per DoF, the legs' velocity to first
-    # order (Jacobian at the reach-recovered reference), on the raw (possibly unreachable) pose
-    s_raw, _ = reach_scale(pose[:, :3], pose[:, 3:], geom, p)
-    pose_f, pbits = track_pose(pose, dt, p, geom, jac_pose=pose * s_raw[:, None])
-    pdev = np.abs(pose_f - pose)
+    L, L_ref, pose_ref, s = be.push(pose, t)
+    return BackEndResult(t, L, L_ref, pose_ref, s, be.events())
 
-    def which_p(a, b, c):
-        u = int(np.bitwise_or.reduce(pbits[a:b, c]))
-        return tuple(n for bit, n in _BIT_NAMES if u & bit)
 
-    ev += events_from_flags(pdev > p.threshold, pdev, t, dt, "back", "pose_limit", DOFS,
-                  ("m",) * 3 + ("rad",) * 3, which_p)
-    # 2. reach recovery of the filtered pose: a smooth map into the workspace
-    s, _ = reach_scale(pose_f[:, :3], pose_f[:, 3:], geom, p)
-    lim = aves_limits()
-    exc = np.maximum(np.maximum(pose_f, 0) / lim.excursion_pos,
-                     np.maximum(-pose_f, 0) / lim.excursion_neg)
-    starts, ends = runs(s < 1.0)
-    for a, b in zip(starts, ends, strict=True):
-        k = a + int(np.argmin(s[a:b]))
-        ev.append(ShellEvent("back", "reach", float(t[a]), DOFS[int(np.argmax(exc[k]))],
-                             float(1.0 - s[k]), "fraction of pose", float((b - a) * dt)))
-    # the scale can kink where the leg that sets the reach changes: a second pass of the
-    # pose filter smooths that (it can carry a leg a little into the braking margin the
-    # reach stroke keeps free; the leg filter's guarantee holds regardless)
-    pose_ref = pose_f * s[:, None]
-    if emergency_at is not None and emergency_at <= t[-1]:
-        # the protected pose at the trigger is frozen and faded to neutral (it is reachable,
-        # so the fade's speed is bounded by the workspace, module docstring)
-        k = int(np.searchsorted(t, emergency_at))
-        ev.append(ShellEvent("back", "emergency", float(t[k]), "pose",
-                             float(np.abs(pose_ref[k]).max()), "m or rad", p.fade_s))
-        pose_ref = emergency_washout(t, pose_ref, emergency_at, p)
-    pose_ref, _ = track_pose(pose_ref, dt, p, geom)
-    # 3. the legs: the guarantee
-    L_ref = _legs_of(pose_ref, geom)
-    L, bits = track_legs(L_ref, dt, p)
+class BackEndStream:
+    """The back end over poses on the physics grid that arrive in chunks (sample k at
+    ``t0 + dt k``): the three tracking filters' states, the emergency fade and the open event
+    runs are carried, so the commands and events are those of :func:`back_end` over the
+    whole record (bit-equal, tested). ``push(pose, t=None)`` takes the next (n, 6) poses (at
+    times ``t``, default ``t0 + dt k``) and returns ``(L, L_ref, pose_ref, scale)`` for them
+    (module docstring, steps 1-4)."""
 
-    def which(a, b, c):
-        u = int(np.bitwise_or.reduce(bits[a:b, c]))
-        return tuple(n for bit, n in _BIT_NAMES if u & bit)
+    def __init__(self, dt: float, geom: Geometry | None = None,
+                 params: ShellParams | None = None, *, t0: float = 0.0,
+                 emergency_at: float | None = None):
+        self.geom = geom or default_geometry()
+        self.p = params or load_params(self.geom)
+        self.dt, self.t0, self.emergency_at = float(dt), float(t0), emergency_at
+        p, g = self.p, self.geom
+        self._pass1 = _TrackStream(lambda r, jp, st: track_pose(r, dt, p, g, jac_pose=jp,
+                                                                state=st))
+        self._pass2 = _TrackStream(lambda r, jp, st: track_pose(r, dt, p, g, state=st))
+        self._legs = _TrackStream(lambda r, jp, st: track_legs(r, dt, p, state=st))
+        self._ev_pose = EventStream("back", "pose_limit", DOFS, ("m",) * 3 + ("rad",) * 3, dt,
+                                    t0, _BIT_NAMES)
+        self._ev_reach = EventStream(
+            "back", "reach", ("pose",), ("fraction of pose",), dt, t0,
+            make=lambda c, t, peak, dur, lim, tag: ShellEvent(
+                "back", "reach", t, DOFS[int(tag)], float(1.0 - (-peak)), "fraction of pose",
+                dur))
+        self._ev_legs = EventStream("back", "leg_limit", tuple(f"leg {i + 1}" for i in range(6)),
+                                    ("m",) * 6, dt, t0, _BIT_NAMES)
+        self._emergency: list[ShellEvent] = []
+        self._trigger = None  # (t_k, pose_ref at k) once the emergency has started
+        self._n = 0
 
-    dev = np.abs(L - L_ref)
-    ev += events_from_flags(dev > p.threshold, dev, t, dt, "back", "leg_limit",
-                  tuple(f"leg {i + 1}" for i in range(6)), ("m",) * 6, which)
-    ev.sort(key=lambda e: e.t)
-    return BackEndResult(t, L, L_ref, pose_ref, s, tuple(ev))
+    def push(self, pose: np.ndarray, t=None):
+        p, geom, dt = self.p, self.geom, self.dt
+        pose = np.asarray(pose, float)
+        n = pose.shape[0]
+        t = self.t0 + dt * (self._n + np.arange(n)) if t is None else np.asarray(t, float)
+        # 1. pose filter: Table 2.5 velocity/acceleration per DoF, the legs' velocity to
+        # first order (Jacobian at the reach-recovered reference), on the raw pose
+        s_raw, _ = reach_scale(pose[:, :3], pose[:, 3:], geom, p)
+        pose_f, pbits = self._pass1.push(pose, pose * s_raw[:, None])
+        pdev = np.abs(pose_f - pose)
+        self._ev_pose.push(pdev > p.threshold, pdev, bits=pbits, t=t)
+        # 2. reach recovery of the filtered pose: a smooth map into the workspace; the event
+        # names the DoF furthest beyond its Table 2.5 excursion where the scale is smallest
+        s, _ = reach_scale(pose_f[:, :3], pose_f[:, 3:], geom, p)
+        lim = aves_limits()
+        exc = np.maximum(np.maximum(pose_f, 0) / lim.excursion_pos,
+                         np.maximum(-pose_f, 0) / lim.excursion_neg)
+        self._ev_reach.push((s < 1.0)[:, None], -s[:, None],
+                            tag=np.argmax(exc, axis=1)[:, None], t=t)
+        # the scale can kink where the leg that sets the reach changes: a second pass of the
+        # pose filter smooths that (it can carry a leg a little into the braking margin the
+        # reach stroke keeps free; the leg filter's guarantee holds regardless)
+        pose_ref = pose_f * s[:, None]
+        if self.emergency_at is not None:
+            pose_ref = self._fade(t, pose_ref)
+        pose_ref, _ = self._pass2.push(pose_ref)
+        # 3. the legs: the guarantee
+        L_ref = _legs_of(pose_ref, geom)
+        L, bits = self._legs.push(L_ref)
+        dev = np.abs(L - L_ref)
+        self._ev_legs.push(dev > p.threshold, dev, bits=bits, t=t)
+        self._n += n
+        return L, L_ref, pose_ref, s
+
+    def _fade(self, t, pose_ref):
+        """Emergency washout: the protected pose at the trigger is frozen and faded to
+        neutral (it is reachable, so the fade's speed is bounded by the workspace)."""
+        p = self.p
+        if self._trigger is None:
+            k = int(np.searchsorted(t, self.emergency_at))
+            if k >= len(t):
+                return pose_ref
+            self._trigger = (float(t[k]), pose_ref[k].copy())
+            self._emergency.append(ShellEvent("back", "emergency", float(t[k]), "pose",
+                                              float(np.abs(pose_ref[k]).max()), "m or rad",
+                                              p.fade_s))
+        tk, pk = self._trigger
+        sel = t >= tk
+        tau = np.clip((t[sel] - tk) / p.fade_s, 0.0, 1.0)
+        pose_ref = pose_ref.copy()
+        pose_ref[sel] = pk * (0.5 * (1.0 + np.cos(np.pi * tau)))[:, None]
+        return pose_ref
+
+    def events(self) -> tuple[ShellEvent, ...]:
+        ev = (self._ev_pose.events() + self._ev_reach.events() + self._emergency
+              + self._ev_legs.events())
+        ev.sort(key=lambda e: e.t)
+        return tuple(ev)
 
 
 def drive_with_shell(t, S_I, beta_S, *, geom: Geometry | None = None,

@@ -25,9 +25,9 @@ from bench.safety.shell import (
     CHANNEL_UNITS,
     CHANNELS,
     TRIM,
+    EventStream,
     ShellEvent,
     ShellParams,
-    events_from_flags,
     load_params,
 )
 
@@ -55,30 +55,68 @@ def lowpass_response(omega, dt: float, params: ShellParams | None = None) -> np.
 def front_end(f_AA, omega_AA, dt: float, params: ShellParams | None = None, *,
               t0: float = 0.0) -> FrontEndResult:
     """Protect aircraft input sampled every ``dt`` [s] from ``t0`` (module docstring)."""
-    from scipy.signal import lfilter
+    fe = FrontEndStream(dt, params, t0=t0)
+    f, w = fe.push(f_AA, omega_AA)
+    return fe.result(f, w)
 
-    p = params or load_params()
-    x = np.concatenate([np.asarray(f_AA, float), np.asarray(omega_AA, float)], axis=1)
-    N = x.shape[0]
-    t = t0 + dt * np.arange(N)
-    bad = ~np.isfinite(x)
-    # hold: index of the last finite sample (row 0 of the padded array is the trim)
-    xp = np.concatenate([TRIM[None], x], axis=0)
-    idx = np.where(np.concatenate([np.zeros((1, 6), bool), bad], axis=0), 0,
-                   np.arange(N + 1)[:, None])
-    held = np.take_along_axis(xp, np.maximum.accumulate(idx, axis=0), axis=0)[1:]
-    ev = events_from_flags(bad, None, t, dt, "front", "non_finite", CHANNELS, ("s",) * 6)
-    lim = p.input_limits
-    dev = held - TRIM
-    over = np.abs(dev) > lim
-    ev += events_from_flags(over, np.abs(dev) - lim, t, dt, "front", "input_limit", CHANNELS,
-                  CHANNEL_UNITS)
-    u = np.clip(dev, -lim, lim)
-    a = math.exp(-p.lowpass_omega * dt)
-    y = u
-    for _ in range(2):  # two exact first-order sections, at rest on the first sample
-        y, _zf = lfilter([1.0 - a], [1.0, -a], y, axis=0, zi=a * y[:1])
-    y = np.clip(y, -lim, lim)  # no-op in exact arithmetic (convex combination); rounding
-    out = y + TRIM
-    return FrontEndResult(out[:, :3].copy(), out[:, 3:].copy(), tuple(ev),
-                          int(bad.any(axis=1).sum()), int(over.any(axis=1).sum()))
+
+class FrontEndStream:
+    """The front end over a record that arrives in chunks: the held last finite value, the
+    low-pass states and the open event runs are carried, so the outputs and events are
+    those of :func:`front_end` over the whole record (bit-equal, tested).
+    ``push(f_AA, omega_AA)`` returns the chunk's protected ``(f_AA, omega_AA)``."""
+
+    def __init__(self, dt: float, params: ShellParams | None = None, *, t0: float = 0.0):
+        self.p = params or load_params()
+        self.dt = float(dt)
+        self.a = math.exp(-self.p.lowpass_omega * self.dt)
+        self._held = TRIM.copy()  # last finite value per channel (trim before the first)
+        self._zi = None  # (2, 1, 6) states of the two first-order sections
+        self._bad = EventStream("front", "non_finite", CHANNELS, ("s",) * 6, dt, t0)
+        self._over = EventStream("front", "input_limit", CHANNELS, CHANNEL_UNITS, dt, t0)
+        self.non_finite_samples = 0
+        self.limited_samples = 0
+
+    def push(self, f_AA, omega_AA) -> tuple[np.ndarray, np.ndarray]:
+        from scipy.signal import lfilter
+
+        x = np.concatenate([np.asarray(f_AA, float), np.asarray(omega_AA, float)], axis=1)
+        N = x.shape[0]
+        if N == 0:
+            return x[:, :3], x[:, 3:]
+        bad = ~np.isfinite(x)
+        # hold: index of the last finite sample (row 0 of the padded array is the last held)
+        xp = np.concatenate([self._held[None], x], axis=0)
+        idx = np.where(np.concatenate([np.zeros((1, 6), bool), bad], axis=0), 0,
+                       np.arange(N + 1)[:, None])
+        held = np.take_along_axis(xp, np.maximum.accumulate(idx, axis=0), axis=0)[1:]
+        self._held = held[-1].copy()
+        self._bad.push(bad)
+        lim = self.p.input_limits
+        dev = held - TRIM
+        over = np.abs(dev) > lim
+        self._over.push(over, np.abs(dev) - lim)
+        self.non_finite_samples += int(bad.any(axis=1).sum())
+        self.limited_samples += int(over.any(axis=1).sum())
+        u = np.clip(dev, -lim, lim)
+        a = self.a
+        y = u
+        if self._zi is None:  # at rest on the record's first sample
+            self._zi = np.zeros((2, 1, 6))
+            fresh = True
+        else:
+            fresh = False
+        for i in range(2):  # two exact first-order sections
+            zi = a * y[:1] if fresh else self._zi[i]
+            y, self._zi[i] = lfilter([1.0 - a], [1.0, -a], y, axis=0, zi=zi)
+        y = np.clip(y, -lim, lim)  # no-op in exact arithmetic (convex combination); rounding
+        out = y + TRIM
+        return out[:, :3].copy(), out[:, 3:].copy()
+
+    def events(self) -> tuple[ShellEvent, ...]:
+        return tuple(self._bad.events() + self._over.events())
+
+    def result(self, f_AA, omega_AA) -> FrontEndResult:
+        """A FrontEndResult of the whole record from its protected signals."""
+        return FrontEndResult(f_AA, omega_AA, self.events(), self.non_finite_samples,
+                              self.limited_samples)

@@ -147,17 +147,74 @@ def runs(flag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
 
 
-def events_from_flags(flag, size, t, dt, stage, kind, channels, units, extra=None
-                      ) -> list[ShellEvent]:
-    """One event per run of ``flag`` (N, C) per channel; size = max of ``size`` on the run."""
-    out = []
-    for c in range(flag.shape[1]):
-        s, e = runs(flag[:, c])
-        if not len(s):
-            continue
-        peak = np.maximum.reduceat(size[:, c], s) if size is not None else (e - s) * dt
-        for i, (a, b) in enumerate(zip(s, e, strict=True)):
-            out.append(ShellEvent(stage, kind, float(t[a]), channels[c], float(peak[i]),
-                                  units[c], float((b - a) * dt),
-                                  extra(a, b, c) if extra else ()))
-    return out
+class EventStream:
+    """Events from per-sample flags, one per run of flagged samples and channel, over a record
+    that may arrive in chunks: a run of flagged
+    samples that crosses a chunk boundary is one event. The events, their sizes (the largest
+    ``size`` on the run) and their order (channel by channel, each in time) do not depend on
+    where the record was cut.
+
+    ``push(flag, size, k0, bits=None, tag=None)``: the chunk's (n, C) flags from record
+    sample ``k0``; ``size`` (n, C) (None: the size is the run's duration); ``bits`` (n, C)
+    binding-limit bits OR-ed over a run (named by ``bit_names``); ``tag`` (n, C) a value kept
+    at the run's (first) peak of ``size``, for ``make``; ``t`` (n,) the chunk's sample times
+    (default: sample k at ``t0 + dt k``).
+    ``make(channel, t, peak, duration, limits, tag)`` builds one event (default: a
+    ShellEvent of ``stage``/``kind`` with the channel's name and unit).
+    """
+
+    def __init__(self, stage: str, kind: str, channels, units, dt: float, t0: float = 0.0,
+                 bit_names=(), make=None):
+        self.stage, self.kind, self.channels, self.units = stage, kind, channels, units
+        self.dt, self.t0, self.bit_names = float(dt), float(t0), tuple(bit_names)
+        self.make = make or self._default
+        self._open: dict[int, list] = {}  # channel -> [start, peak, bits, tag, t_start]
+        self._done: list[list[ShellEvent]] = [[] for _ in channels]
+        self._n = 0
+
+    def _default(self, c, t, peak, duration, limits, tag):
+        return ShellEvent(self.stage, self.kind, t, self.channels[c], peak, self.units[c],
+                          duration, limits)
+
+    def _emit(self, c: int, start: int, end: int, peak, bits: int, tag, t) -> None:
+        dur = float((end - start) * self.dt)
+        limits = tuple(n for bit, n in self.bit_names if bits & bit)
+        size = dur if peak is None else float(peak)
+        self._done[c].append(self.make(c, t, size, dur, limits, tag))
+
+    def push(self, flag, size=None, k0: int | None = None, bits=None, tag=None,
+             t=None) -> None:
+        flag = np.asarray(flag, bool)
+        n = flag.shape[0]
+        k0 = self._n if k0 is None else int(k0)
+        for c in range(flag.shape[1]):
+            s, e = runs(flag[:, c])
+            if c in self._open and (not len(s) or s[0] != 0):  # its run ended at k0
+                start, pk, bt, tg, ts = self._open.pop(c)
+                self._emit(c, start, k0, pk, bt, tg, ts)
+            for a, b in zip(s, e, strict=True):
+                pk, tg = (None, None)
+                if size is not None:
+                    i = a + int(np.argmax(size[a:b, c]))
+                    pk, tg = size[i, c], (tag[i, c] if tag is not None else None)
+                bt = int(np.bitwise_or.reduce(bits[a:b, c])) if bits is not None else 0
+                start = k0 + int(a)
+                # the same float as (t0 + dt * arange(N))[start]
+                ts = float(t[a]) if t is not None else self.t0 + self.dt * start
+                if a == 0 and c in self._open:
+                    start, pk0, bt0, tg0, ts = self._open.pop(c)
+                    bt |= bt0
+                    if pk is None or (pk0 is not None and pk0 >= pk):
+                        pk, tg = pk0, tg0  # an earlier peak wins a tie (argmax: first)
+                if b == n:
+                    self._open[c] = [start, pk, bt, tg, ts]
+                else:
+                    self._emit(c, start, k0 + int(b), pk, bt, tg, ts)
+        self._n = k0 + n
+
+    def events(self) -> list[ShellEvent]:
+        """Close the runs still open at the end of the record; all events, in order."""
+        for c in list(self._open):
+            start, pk, bt, tg, ts = self._open.pop(c)
+            self._emit(c, start, self._n, pk, bt, tg, ts)
+        return [e for per in self._done for e in per]
