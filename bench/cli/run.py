@@ -41,7 +41,7 @@ def cmd_run(
     limit events. Exit code 1 if the physics diverged.
     """
     import cwa
-    from bench.records.csvfile import csv_text
+    from bench.records.csvfile import write_columns_csv
     from bench.records.output import atomic_write_text, json_text
     from bench.records.readers import read_flight_data
     from bench.records.rrd import recording
@@ -61,12 +61,13 @@ def cmd_run(
         raise typer.Exit(1) from None
     check_finite_summary(r.summary)
     texts = {out / "run.json": json_text(r.summary)}
-    if export == "csv":
-        texts[out / "run.csv"] = csv_text(run_timeseries(r))
+    if export == "csv":  # the series kept (every sample up to runtime.toml's limit)
+        note = () if r.kept_every == 1 else (
+            f"every {r.kept_every}th sample of the run; run.json's statistics use all",)
+        texts[out / "run.csv"] = write_columns_csv(out / "run.csv", run_timeseries(r), note)
     with recording(out / "run.rrd", view=view) as rec:
         log_run_rrd(rec, r)
-    for p, txt in texts.items():
-        atomic_write_text(p, txt)
+    atomic_write_text(out / "run.json", texts[out / "run.json"])
     s = r.summary
     if not quiet:
         typer.echo(f"normalised VMPE: measured {_v(s['vmpe_norm'])}, CWA prediction "

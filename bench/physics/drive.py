@@ -189,13 +189,16 @@ def _check(st, sens, t0_steps, dt, bound, datas, label="run"):
 
 
 def rollout_chunked(m, init_state, ctrl, *, nthread: int | None = None, reduce=None,
-                    label: str = "run", progress=None, bound: float | None = None):
-    """Roll out ``ctrl`` (B, K, nu) from ``init_state`` (B or 1, nstate) in time chunks.
+                    label: str = "run", progress=None, bound: float | None = None,
+                    k_offset: int = 0) -> np.ndarray:
+    """Roll out ``ctrl`` (B, K, nu) from ``init_state`` (B or 1, nstate) in time chunks;
+    return the state after the last step (B, nstate).
 
     ``reduce(k0, state, sens)`` is called per chunk with the chunk's (B, n, nstate) states
     (after each step) and (B, n, nsens) sensor values (at the start of each step) and may
     keep what it needs; this bounds memory for long batched runs. Each chunk is checked for
-    divergence. ``nthread`` None = all cores (one thread per core, at most B).
+    divergence (times reported from step ``k_offset``, for a run continued in parts).
+    ``nthread`` None = all cores (one thread per core, at most B).
     ``progress(steps_done, steps_total)`` is called after each chunk if given.
     """
     import mujoco
@@ -211,11 +214,12 @@ def rollout_chunked(m, init_state, ctrl, *, nthread: int | None = None, reduce=N
     with rollout.Rollout(nthread=nthread if nthread > 1 else 0) as ro:
         for k0 in range(0, K, chunk):
             st, sens = ro.rollout(m, datas, state, np.ascontiguousarray(ctrl[:, k0:k0 + chunk]))
-            _check(st, sens, k0, dt, bound, datas, label)
+            _check(st, sens, k_offset + k0, dt, bound, datas, label)
             reduce(k0, st, sens)
             state = st[:, -1].copy()
             if progress is not None:
                 progress(min(k0 + chunk, K), K)
+    return state
 
 
 def centre_velocity(v: np.ndarray) -> np.ndarray:
@@ -255,6 +259,70 @@ def resample(t, pose, dt_phys: float) -> tuple[np.ndarray, np.ndarray]:
     K = int(math.floor((t[-1] - t[0]) / dt_phys + GRID_TOL)) + 1
     tp = t[0] + dt_phys * np.arange(K)
     return tp, CubicSpline(t, pose, axis=0)(tp)
+
+
+class PoseResampler:
+    """:func:`resample` for poses that arrive in chunks (command sample i at ``i dt_cmd``
+    from the record's start), in bounded memory: each part of the physics grid is evaluated
+    on a spline through the command samples it spans plus ``margin`` samples either side
+    (not-a-knot at the record's true ends). A knot's influence on a cubic spline decays by a
+    factor 2 - sqrt(3) = 0.27 per knot, so at a margin of 64 the windowed spline equals the
+    spline through the whole record to rounding (tested).
+
+    ``push(pose, final)`` takes the next (n, 6) command samples and returns
+    ``(k0, pose_phys, M, i0)``: the physics-grid poses from step k0 on that are now
+    determined, and the spline's second derivatives ``M`` (m, 6) at the command samples
+    from i0 on (its largest magnitude is at a knot: the command's peak acceleration,
+    ``cwa.spline``)."""
+
+    def __init__(self, dt_cmd: float, dt_phys: float, margin: int = 64):
+        self.dt_cmd, self.dt_phys, self.margin = float(dt_cmd), float(dt_phys), int(margin)
+        self._buf = np.zeros((0, 6))
+        self._b0 = 0  # command index of _buf[0]
+        self._kp = 0  # next physics step to emit
+        self._ik = 0  # next knot whose second derivative to emit
+        self._n = 0  # command samples received
+
+    def push(self, pose: np.ndarray, final: bool = False):
+        from scipy.interpolate import CubicSpline
+
+        pose = np.asarray(pose, float).reshape(-1, 6)
+        self._buf = np.concatenate([self._buf, pose])
+        self._n += pose.shape[0]
+        n, dtc, dtp, mg = self._n, self.dt_cmd, self.dt_phys, self.margin
+        t_last = (n - 1) * dtc
+        if final:
+            K = int(math.floor(t_last / dtp + GRID_TOL)) + 1
+            i_end = n  # knots to emit: all
+        else:
+            # physics steps covered by knots with `margin` samples after them
+            i_safe = n - 1 - mg
+            if i_safe <= self._ik:
+                return self._kp, np.zeros((0, 6)), np.zeros((0, 6)), self._ik
+            K = int(math.floor(i_safe * dtc / dtp + GRID_TOL)) + 1
+            K = max(K, self._kp)
+            i_end = i_safe
+        k0 = self._kp
+        tp = dtp * np.arange(k0, K)
+        lo = max(0, min(self._ik, int(tp[0] / dtc) if len(tp) else self._ik) - mg)
+        hi = n  # every sample received: the margin after the emitted range
+        win = self._buf[lo - self._b0:hi - self._b0]
+        tw = dtc * np.arange(lo, hi)
+        if len(tw) >= 2:
+            cs = CubicSpline(tw, win, axis=0)
+            out = cs(tp) if len(tp) else np.zeros((0, 6))
+            M = cs(dtc * np.arange(self._ik, i_end), 2)
+        else:  # a one-sample record: a constant
+            out = np.repeat(win[:1], len(tp), axis=0)
+            M = np.zeros((i_end - self._ik, 6))
+        i0 = self._ik
+        self._kp, self._ik = K, i_end
+        # keep what the next window needs: `margin` samples before its first step and knot
+        keep = max(0, min(int(K * dtp / dtc), self._ik) - mg - 1)
+        if keep > self._b0:
+            self._buf = self._buf[keep - self._b0:]
+            self._b0 = keep
+        return k0, out, M, i0
 
 
 def servo_commands(L: np.ndarray, dt: float, bias: np.ndarray) -> np.ndarray:
@@ -419,6 +487,144 @@ def _roll_legs(tp, L, poses, geom, m, *, t_out=None, nthread=None, loop_error_bo
         runs.append(BenchRun(t=tout, rate_hz=rate, force_limit_N=flim,
                              leg_velocity_max_m_s=geom.leg_velocity_max_m_s, **cols))
     return runs
+
+
+# the per-step quantities a LegDriveStream reads back, in this order (columns)
+_ROW = {"acc": 3, "gyro": 3, "leg_len": 6, "leg_vel": 6, "force": 6, "loop": 1,
+        "pose_meas": 6, "L": 6, "pose": 6}
+
+
+class LegDriveStream:
+    """:func:`drive_legs` for one run whose leg commands arrive in chunks on the physics grid
+    (step k at ``k timestep`` from the record's start), in bounded memory: the MuJoCo state,
+    the servo command's neighbour samples (its velocity feed-forward is a central
+    difference) and the read-back's velocity centring are carried over, and the outputs are
+    those of ``drive_legs(..., t_out)`` at the command times ``t_out[i] = i dt_out``.
+
+    The rollout restarts from the carried state at multiples of assumptions.toml
+    [drive] chunk_steps, as one ``drive_legs`` call does internally, so the two are bit-equal
+    (tested). ``push(L, pose, final)`` takes the next (n, 6) commands and the poses they stand
+    for and returns the BenchRun columns of the command samples that are now complete (a
+    dict of arrays, ``t`` included), possibly empty; ``final`` flushes the rest.
+    """
+
+    def __init__(self, dt_out: float, *, geom: Geometry | None = None, model=None,
+                 nthread: int | None = None, loop_error_bound_m: float | None = None,
+                 segment_steps: int = 60_000):
+        self.geom = geom or default_geometry()
+        self.m = model if model is not None else default_model()
+        self.dt = self.m.opt.timestep
+        self.dt_out = float(dt_out)
+        ratio = self.dt_out / self.dt
+        self.on_grid = abs(ratio - round(ratio)) <= GRID_TOL
+        state0, self.bias = settled(self.m, self.geom)
+        self.state = state0[None].copy()
+        self.fq = free_qpos_slice(self.m)
+        self.nthread, self.bound = nthread, loop_error_bound_m
+        chunk = int(_drive_cfg()["chunk_steps"])
+        self.seg = chunk * max(1, int(segment_steps) // chunk)
+        self._L = np.zeros((0, 6))  # commands not rolled out yet
+        self._P = np.zeros((0, 6))
+        self._L_prev = None  # the last command rolled out (the gradient's left neighbour)
+        self._k = 0  # physics steps rolled out
+        self._rows = np.zeros((0, sum(_ROW.values())))  # read-back rows from step _rk on
+        self._rk = 0
+        self._i = 0  # next output sample
+        self.force_limit_N = float(_servo()["force_limit_N"])
+
+    def push(self, L: np.ndarray, pose: np.ndarray, final: bool = False) -> dict:
+        self._L = np.concatenate([self._L, np.asarray(L, float).reshape(-1, 6)])
+        self._P = np.concatenate([self._P, np.asarray(pose, float).reshape(-1, 6)])
+        outs = []
+        while len(self._L) > self.seg or (final and len(self._L)):
+            n = min(self.seg, len(self._L))
+            last = final and n == len(self._L)
+            self._roll(n, last)
+            outs.append(self._emit(last))
+        if not outs:
+            return self._columns(np.zeros((0, sum(_ROW.values()))), np.zeros(0))
+        return {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}
+
+    def _roll(self, n: int, last: bool) -> None:
+        """Roll out the next n commands (one more is the gradient's right neighbour)."""
+        s = _servo()
+        seg, pose = self._L[:n], self._P[:n]
+        ext = [seg] if self._L_prev is None else [self._L_prev, seg]
+        if not last:
+            ext.append(self._L[n:n + 1])
+        ext = np.concatenate(ext)
+        ctrl = ext + self.bias
+        if s["velocity_feedforward"]:
+            ctrl = ctrl + (s["kv_N_s_m"] / s["kp_N_m"]) * np.gradient(ext, self.dt, axis=-2)
+        a = 0 if self._L_prev is None else 1
+        ctrl = ctrl[a:a + n]
+        rows = np.empty((n, self._rows.shape[1]))
+        qfree = np.empty((n, 7))
+        qfree[0] = self.state[0, self.fq]  # the pose at this part's first step
+
+        def keep(k0, st, sens):
+            m_, s_ = sens.shape[1], sens[0]
+            sl = slice(k0, k0 + m_)
+            rows[sl, 0:3] = s_[:, SENSORS.acc]
+            rows[sl, 3:6] = s_[:, SENSORS.gyro]
+            rows[sl, 6:12] = s_[:, SENSORS.leg_len]
+            rows[sl, 12:18] = s_[:, SENSORS.leg_vel]
+            rows[sl, 18:24] = s_[:, SENSORS.force]
+            rows[sl, 24] = loop_error_of(sens)[0]
+            # the state after step k is the pose at t_{k+1} (the last one: the next part's)
+            q = st[0, : max(0, min(m_, n - 1 - k0)), self.fq]
+            qfree[k0 + 1:k0 + 1 + q.shape[0]] = q
+
+        self.state = rollout_chunked(self.m, self.state, ctrl[None], nthread=self.nthread,
+                                     reduce=keep, bound=self.bound, k_offset=self._k)
+        S_m, b_m = pose_from_free_qpos(qfree, self.geom)  # before any interpolation, as drive_legs
+        rows[:, 25:28], rows[:, 28:31] = S_m, b_m
+        rows[:, 31:37] = seg
+        rows[:, 37:43] = pose
+        self._rows = np.concatenate([self._rows, rows])
+        self._L_prev = seg[-1:].copy()
+        self._L, self._P = self._L[n:], self._P[n:]
+        self._k += n
+
+    def _emit(self, last: bool) -> dict:
+        """The output samples whose read-back rows are complete (centring needs the next
+        step's velocity; interpolation the next row too)."""
+        rows, rk = self._rows, self._rk
+        ke = rk + len(rows)  # rows held: steps [rk, ke)
+        # velocities centred on t_k (centre_velocity): complete for steps < ke - 1
+        cen = rows.copy()
+        for a, b in ((3, 6), (12, 18)):
+            cen[:-1, a:b] = 0.5 * (rows[:-1, a:b] + rows[1:, a:b])
+        done = ke if last else ke - 1
+        t_grid = self.dt * np.arange(rk, ke)  # the same floats as drive_legs' grid
+        i_hi = self._i
+        while True:  # the outputs whose rows are all complete
+            idx = i_hi * self.dt_out / self.dt
+            need = round(idx) if self.on_grid else math.floor(idx + GRID_TOL) + 1
+            if last:
+                if idx > (ke - 1) + GRID_TOL:
+                    break
+            elif need >= done:
+                break
+            i_hi += 1
+        tt = self.dt_out * np.arange(self._i, i_hi)
+        if self.on_grid:
+            sel = np.round(tt / self.dt).astype(int) - rk
+            out = cen[sel]
+        else:
+            out = np.stack([np.interp(tt, t_grid, cen[:, j]) for j in range(cen.shape[1])], 1) \
+                if len(tt) else cen[:0]
+        self._i = i_hi
+        # rows before the last output's step are no longer needed (keep one for centring)
+        drop = max(0, min(len(rows) - 2, int(math.floor(i_hi * self.dt_out / self.dt)) - rk - 1))
+        self._rows, self._rk = rows[drop:], rk + drop
+        return self._columns(out, tt)
+
+    def _columns(self, out: np.ndarray, tt: np.ndarray) -> dict:
+        return dict(t=tt, f_meas=out[:, 0:3], omega_meas=out[:, 3:6], S_I_meas=out[:, 25:28],
+                    beta_S_meas=out[:, 28:31], S_I_cmd=out[:, 37:40], beta_S_cmd=out[:, 40:43],
+                    leg_cmd=out[:, 31:37], leg_meas=out[:, 6:12], leg_vel=out[:, 12:18],
+                    force=out[:, 18:24], loop_error=out[:, 24])
 
 
 def fade_in(t, t_ramp: float) -> np.ndarray:

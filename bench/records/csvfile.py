@@ -116,16 +116,33 @@ def csv_text(columns: Mapping[str, np.ndarray], comments=(), digits: int | None 
     ``digits``: significant digits per value (None: full precision, round-trip exact).
     """
     buf = io.StringIO()
+    _write_columns(buf, columns, comments, digits)
+    return buf.getvalue()
+
+
+def write_columns_csv(path: str | Path, columns: Mapping[str, np.ndarray], comments=(),
+                      digits: int | None = None) -> Path:
+    """:func:`csv_text` streamed to ``path`` (staged in the active result set): the text of
+    a long table is never held in memory whole."""
+    from bench.records.output import staged_file
+
+    with staged_file(path) as tmp, open(tmp, "w", encoding="utf-8", newline="") as fh:
+        _write_columns(fh, columns, comments, digits)
+    return Path(path)
+
+
+def _write_columns(fh, columns, comments, digits) -> None:
     for c in comments:
-        buf.write(f"# {c}\n")
-    w = csv.writer(buf, lineterminator="\n")
+        fh.write(f"# {c}\n")
+    w = csv.writer(fh, lineterminator="\n")
     names = list(columns)
     w.writerow(names)
-    arr = np.column_stack([np.asarray(columns[n], float) for n in names])
+    cols = [np.asarray(columns[n], float) for n in names]
     fmt = repr if digits is None else (lambda v: f"{v:.{digits}g}")
-    for row in arr:
-        w.writerow([fmt(float(v)) for v in row])
-    return buf.getvalue()
+    n = len(cols[0]) if cols else 0
+    for lo in range(0, n, 10_000):  # row blocks: a bounded copy of the table at a time
+        arr = np.column_stack([c[lo:lo + 10_000] for c in cols])
+        w.writerows([fmt(float(v)) for v in row] for row in arr)
 
 
 def write_csv(path: str | Path, fd: FlightData, extra: Mapping[str, np.ndarray] | None = None,

@@ -54,8 +54,6 @@ def run_envelope(cwa_res, bench_run, geom: Geometry) -> dict:
     fr = cwa_res.envelope.fractions()
     fr["acceleration_command"] = command_acceleration_fraction(
         cwa_res.pose, float(cwa_res.t[1] - cwa_res.t[0]) if len(cwa_res.t) > 1 else 1.0)[None]
-    dof = {d: {k: float(fr[k][0, i]) for k in (*KINDS, "acceleration_command")}
-           for i, d in enumerate(DOFS)}
     u_cmd = leg_usage(bench_run.leg_cmd, geom)
     u_meas = leg_usage(bench_run.leg_meas, geom)
     v_use = np.abs(bench_run.leg_vel) / geom.leg_velocity_max_m_s
@@ -69,11 +67,80 @@ def run_envelope(cwa_res, bench_run, geom: Geometry) -> dict:
               "leg_stroke": rising_edges(np.any(u_meas > 1.0, axis=-1)),
               "leg_velocity": rising_edges(np.any(v_use > 1.0, axis=-1)),
               "actuator_force": rising_edges(np.any(bench_run.force_saturated, axis=-1))}
+    return _envelope_doc(fr, legs, events, float(u_meas.max()), float(u_cmd.max()))
+
+
+def _envelope_doc(fr: dict, legs: dict, events: dict, max_leg: float, max_leg_cmd: float
+                  ) -> dict:
+    dof = {d: {k: float(fr[k][0, i]) for k in (*KINDS, "acceleration_command")}
+           for i, d in enumerate(DOFS)}
     max_frac = max(max(v.values()) for v in dof.values())
     return {"dof": dof, "legs": legs, "max_dof_fraction": float(max_frac),
-            "max_leg_usage": float(u_meas.max()), "max_leg_usage_cmd": float(u_cmd.max()),
+            "max_leg_usage": max_leg, "max_leg_usage_cmd": max_leg_cmd,
             "limit_events_by_kind": events, "limit_events": int(sum(events.values())),
             "definition": "fraction of each Table 2.5 limit (commanded; acceleration = the "
                           "CWA's own, acceleration_command = the cubic-spline command the "
                           "bench executes) and of each leg's stroke from neutral (1.0 = end "
                           "of stroke); events = separate intervals beyond a limit"}
+
+
+class EnvelopeStream:
+    """:func:`run_envelope` over a run that arrives in chunks, in bounded memory: maxima and
+    limit-event counts are accumulated at the full rate (an interval beyond a limit that
+    crosses a chunk boundary counts once); the result equals :func:`run_envelope` on the
+    whole run (the command acceleration to rounding: it comes from the windowed spline,
+    ``bench.physics.drive.PoseResampler``).
+
+    ``push_cwa(res)``: CWA output samples (a ``CWAResult`` slice); ``push_bench(cols)``: the
+    bench's columns at the same samples (leg_cmd, leg_meas, leg_vel, force); ``push_knots(M)``
+    the spline's second derivatives at the command samples (m, 6)."""
+
+    def __init__(self, geom: Geometry, force_limit_N: float):
+        self.geom, self.force_limit_N = geom, float(force_limit_N)
+        self.acc_cmd = np.zeros(6)
+        self.u_cmd = np.zeros(6)
+        self.u_meas = np.zeros(6)
+        self.v_use = np.zeros(6)
+        self._edges = {k: 0 for k in ("dof_limit", "leg_stroke", "leg_velocity",
+                                      "actuator_force")}
+        self._last = dict.fromkeys(self._edges, False)
+
+    def _count(self, kind: str, flag: np.ndarray) -> None:
+        if not flag.size:
+            return
+        prev = np.concatenate([[self._last[kind]], flag[:-1]])
+        self._edges[kind] += int(np.count_nonzero(flag & ~prev))
+        self._last[kind] = bool(flag[-1])
+
+    def push_cwa(self, res) -> None:
+        series = dof_usage_series(res.pose, np.concatenate([res.S_I_dot, res.beta_S_dot], -1),
+                                  np.concatenate([res.S_I_ddot, res.beta_S_ddot], -1))
+        self._count("dof_limit", series > 1.0)
+
+    def push_knots(self, M: np.ndarray) -> None:
+        if len(M):
+            self.acc_cmd = np.maximum(self.acc_cmd, np.abs(M).max(axis=0))
+
+    def push_bench(self, cols: dict) -> None:
+        if not len(cols["leg_cmd"]):
+            return
+        u_cmd, u_meas = leg_usage(cols["leg_cmd"], self.geom), leg_usage(cols["leg_meas"],
+                                                                          self.geom)
+        v_use = np.abs(cols["leg_vel"]) / self.geom.leg_velocity_max_m_s
+        self.u_cmd = np.maximum(self.u_cmd, u_cmd.max(axis=0))
+        self.u_meas = np.maximum(self.u_meas, u_meas.max(axis=0))
+        self.v_use = np.maximum(self.v_use, v_use.max(axis=0))
+        self._count("leg_stroke", np.any(u_meas > 1.0, axis=-1))
+        self._count("leg_velocity", np.any(v_use > 1.0, axis=-1))
+        self._count("actuator_force", np.any(np.abs(cols["force"]) >= 0.999
+                                             * self.force_limit_N, axis=-1))
+
+    def result(self, envelope) -> dict:
+        """The run_envelope dict; ``envelope`` the CWA's (cwa.Envelope) of the whole run."""
+        fr = envelope.fractions()
+        fr["acceleration_command"] = (self.acc_cmd / aves_limits().acceleration)[None]
+        legs = {f"leg_{i + 1}": {"stroke_usage_cmd": float(self.u_cmd[i]),
+                                 "stroke_usage_meas": float(self.u_meas[i]),
+                                 "velocity_usage": float(self.v_use[i])} for i in range(6)}
+        return _envelope_doc(fr, legs, dict(self._edges), float(self.u_meas.max()),
+                             float(self.u_cmd.max()))

@@ -37,14 +37,7 @@ def delay_s(x: np.ndarray, ref: np.ndarray, dt: float, max_lag_s: float = 0.5) -
     cov = sxr - sx * sr / cnt
     var = np.maximum(sx2 - sx * sx / cnt, 0) * np.maximum(sr2 - sr * sr / cnt, 0)
     rho = np.where(var > 0, cov / np.sqrt(np.where(var > 0, var, 1.0)), -np.inf)
-    i = int(np.argmax(rho))
-    frac = 0.0
-    if 0 < i < rho.size - 1 and np.all(np.isfinite(rho[i - 1:i + 2])):
-        a, b, d = rho[i - 1], rho[i], rho[i + 1]
-        den = a - 2 * b + d
-        if den != 0:
-            frac = 0.5 * (a - d) / den
-    return float((lags[i] + frac) * dt)
+    return _refine_peak(rho, lags, dt)
 
 
 def correlation(x: np.ndarray, ref: np.ndarray) -> float | None:
@@ -64,3 +57,112 @@ def compare_axes(x: np.ndarray, ref: np.ndarray, dt: float, axes: tuple[str, ...
                   "correlation": correlation(x[:, i], ref[:, i]),
                   "delay [s]": delay_s(x[:, i], ref[:, i], dt, max_lag_s)}
     return out
+
+
+class CompareStream:
+    """:func:`compare_axes` over two (N, k) records that arrive in chunks, in bounded memory:
+    running sums (shifted by each signal's first sample, for conditioning), the cross sums
+    of every lag within +-``max_lag_s`` and the first and last ``max_lag`` samples. The
+    results equal :func:`compare_axes` on the whole records to rounding (tested).
+    ``push(x, ref)`` takes the next (n, k) samples of both; :meth:`result` the dict."""
+
+    def __init__(self, dt: float, axes: tuple[str, ...], unit: str, max_lag_s: float = 0.5):
+        self.dt, self.axes, self.unit = float(dt), tuple(axes), unit
+        self.m = int(round(max_lag_s / dt))
+        k = len(axes)
+        self.lags = np.arange(-self.m, self.m + 1)
+        self.n = 0
+        self.x0 = self.r0 = None
+        z = np.zeros(k)
+        self.sd2, self.sx, self.sxx, self.sr, self.srr, self.sxr = z, z.copy(), z.copy(), \
+            z.copy(), z.copy(), z.copy()
+        self.C = np.zeros((self.lags.size, k))  # sum over pairs x[j + l] r[j]
+        self.head_x = self.head_r = np.zeros((0, k))  # the first m samples (shifted)
+        self.tail_x = self.tail_r = np.zeros((0, k))  # the last m samples (shifted)
+
+    def push(self, x, ref) -> None:
+        x, r = np.asarray(x, float), np.asarray(ref, float)
+        if not len(x):
+            return
+        if self.x0 is None:
+            self.x0, self.r0 = x[0].copy(), r[0].copy()
+        d = x - r
+        self.sd2 = self.sd2 + np.sum(d * d, axis=0)
+        xs, rs = x - self.x0, r - self.r0
+        self.sx, self.sxx = self.sx + xs.sum(0), self.sxx + (xs * xs).sum(0)
+        self.sr, self.srr = self.sr + rs.sum(0), self.srr + (rs * rs).sum(0)
+        self.sxr = self.sxr + (xs * rs).sum(0)
+        T = len(self.tail_x)
+        X, R = np.concatenate([self.tail_x, xs]), np.concatenate([self.tail_r, rs])
+        n = len(xs)
+        for i, lag in enumerate(self.lags):  # each pair once: when its later sample arrives
+            a = max(T, abs(int(lag)))
+            if a >= T + n:
+                continue
+            if lag >= 0:
+                self.C[i] += np.einsum("ij,ij->j", X[a:T + n], R[a - lag:T + n - lag])
+            else:
+                self.C[i] += np.einsum("ij,ij->j", X[a + lag:T + n + lag], R[a:T + n])
+        m = self.m
+        if len(self.head_x) < m:
+            self.head_x = np.concatenate([self.head_x, xs[:m - len(self.head_x)]])
+            self.head_r = np.concatenate([self.head_r, rs[:m - len(self.head_r)]])
+        self.tail_x, self.tail_r = X[-m:] if m else X[:0], R[-m:] if m else R[:0]
+        self.n += n
+
+    def _std(self, s, ss):
+        n = self.n
+        return np.sqrt(np.maximum(ss / n - (s / n) ** 2, 0.0))
+
+    def result(self) -> dict:
+        n = self.n
+        if n == 0:
+            return {}
+        sdx, sdr = self._std(self.sx, self.sxx), self._std(self.sr, self.srr)
+        out = {}
+        for j, a in enumerate(self.axes):
+            flat = sdx[j] < 1e-12 or sdr[j] < 1e-12
+            cov = self.sxr[j] - self.sx[j] * self.sr[j] / n
+            var = (self.sxx[j] - self.sx[j] ** 2 / n) * (self.srr[j] - self.sr[j] ** 2 / n)
+            out[a] = {f"rms_diff [{self.unit}]": float(np.sqrt(self.sd2[j] / n)),
+                      "correlation": None if flat else float(cov / np.sqrt(var)),
+                      "delay [s]": None if flat else self._delay(j)}
+        return out
+
+    def _delay(self, j: int) -> float:
+        """delay_s from the lag sums: the Pearson correlation over each lag's overlap."""
+        n, m = self.n, min(self.m, self.n - 2)
+        keep = np.abs(self.lags) <= m
+        lags = self.lags[keep]
+        sxr = self.C[keep, j]
+        hx, hr = self.head_x[:, j], self.head_r[:, j]
+        tx, tr = self.tail_x[:, j], self.tail_r[:, j]
+
+        def win(total, head, tail, drop_head, drop_tail):
+            # sum over the record less its first drop_head and last drop_tail samples
+            ch = np.concatenate([[0.0], np.cumsum(head)])
+            ct = np.concatenate([[0.0], np.cumsum(tail[::-1])])
+            return total - ch[drop_head] - ct[drop_tail]
+
+        lp, ln = np.maximum(lags, 0), np.maximum(-lags, 0)
+        cnt = n - np.abs(lags)
+        sx = win(self.sx[j], hx, tx, lp, ln)  # x[lo_x:hi_x], lo_x = max(l, 0)
+        sx2 = win(self.sxx[j], hx * hx, tx * tx, lp, ln)
+        sr = win(self.sr[j], hr, tr, ln, lp)  # r[lo_r:hi_r], lo_r = max(-l, 0)
+        sr2 = win(self.srr[j], hr * hr, tr * tr, ln, lp)
+        cov = sxr - sx * sr / cnt
+        var = np.maximum(sx2 - sx * sx / cnt, 0) * np.maximum(sr2 - sr * sr / cnt, 0)
+        rho = np.where(var > 0, cov / np.sqrt(np.where(var > 0, var, 1.0)), -np.inf)
+        return _refine_peak(rho, lags, self.dt)
+
+
+def _refine_peak(rho: np.ndarray, lags: np.ndarray, dt: float) -> float:
+    """The lag of the largest correlation, refined by a parabola through the peak."""
+    i = int(np.argmax(rho))
+    frac = 0.0
+    if 0 < i < rho.size - 1 and np.all(np.isfinite(rho[i - 1:i + 2])):
+        a, b, d = rho[i - 1], rho[i], rho[i + 1]
+        den = a - 2 * b + d
+        if den != 0:
+            frac = 0.5 * (a - d) / den
+    return float((lags[i] + frac) * dt)

@@ -2,6 +2,19 @@
 
 ``bench_run(fd, ms)`` computes everything first (no file is touched); the CLI then writes
 ``run.json``, ``run.rrd`` and ``run.csv``.
+
+Bounded memory (issue 14): the record is processed in parts of ``chunk_s`` seconds
+(bench/data/runtime.toml [long_run]) through chunked forms of every stage, each carrying its
+state to the next part -- the safety shell's front end, the CWA (``cwa.ChunkedCWA``), the
+spline to the 1 ms grid (``PoseResampler``), the back end, the MuJoCo rollout
+(``LegDriveStream``) -- and every statistic in run.json (VMPE sums, envelope maxima, limit
+events, comparisons) is accumulated over every sample at the full rate. Only the outputs'
+time series are decimated: every ``kept_every``-th sample is kept (all of them up to
+``max_kept_samples``), and ``RunResult`` holds those. Memory is then the input record
+(about 60 MB for 3 h at 100 Hz), one part's working arrays and the kept samples, whatever
+the record's length; time is linear in it. The stages' chunked forms are bit-equal to their
+whole-record forms except the spline windows (equal to rounding); a run in many parts
+matches a run in one to 1e-9 (tested).
 """
 
 from __future__ import annotations
@@ -14,25 +27,32 @@ import numpy as np
 import cwa
 from bench.records.flightdata import FlightData, resample
 from bench.records.output import axis_columns
-from bench.safety.usage import run_envelope
-from bench.studies.agreement import compare_axes
+from bench.safety.usage import EnvelopeStream
+from bench.studies.agreement import CompareStream
 from cwa.errors import RunFailure
 from cwa.frames import G0
 from cwa.motion_set import MotionSet
 
 DRIVE_MIN_HZ, DRIVE_MAX_HZ = 50.0, 2000.0
 F_AXES, W_AXES = ("x", "y", "z"), ("p", "q", "r")
+_BACK_END_BLOCK = 20_000  # physics steps per back-end call (bounds its Jacobian arrays)
+_COMPARE = (("measured_vs_predicted", "meas", "pred"), ("measured_vs_aircraft", "meas", "air"),
+            ("predicted_vs_aircraft", "pred", "air"))
 
 
 @dataclass(frozen=True)
 class RunResult:
+    """``summary`` (run.json) is over every sample of the run; the series (``fd``, ``cwa``,
+    ``bench``, ``perceived``) hold every ``kept_every``-th sample (1: all of them)."""
+
     fd: FlightData  # the record as run (resampled if its rate was outside 50 Hz..2 kHz)
     ms: MotionSet
-    cwa: object  # cwa.CWAResult
+    cwa: object  # cwa.CWAResult (its envelope: the whole run's)
     bench: object  # bench.physics.drive.BenchRun
     geom: object
     summary: dict
-    perceived: dict  # {"aircraft": Perceived, "measured": Perceived}
+    perceived: dict  # {"aircraft": Perceived, "measured": Perceived, "predicted": Perceived}
+    kept_every: int = 1
 
 
 def _rate_ok(fd: FlightData) -> FlightData:
@@ -44,72 +64,220 @@ def _rate_ok(fd: FlightData) -> FlightData:
     return fd
 
 
-def bench_run(fd: FlightData, ms: MotionSet, *, tilt: str = "exact",
-              shell: bool = True) -> RunResult:
-    """``shell`` (default): the safety shell (bench/shell.py) protects the CWA input (front
+def bench_run(fd: FlightData, ms: MotionSet, *, tilt: str = "exact", shell: bool = True,
+              chunk_s: float | None = None, max_kept_samples: int | None = None,
+              progress=None) -> RunResult:
+    """``shell`` (default): the safety shell (bench/safety) protects the CWA input (front
     end) and the leg commands (back end); its interventions are counted in
     ``limit_events``. ``shell=False`` sends the CWA's poses straight to the legs (OMCT-style
-    small-amplitude analysis: no front-end low-pass lag; a pose out of reach is refused)."""
-    from bench.physics.drive import drive_cwa
-    from bench.physics.geometry import default_geometry
-    from cwa.perception import perceive
-    from cwa.vmpe import vmpe
+    small-amplitude analysis: no front-end low-pass lag; a pose out of reach is refused).
+    ``chunk_s``, ``max_kept_samples``: module docstring (default runtime.toml [long_run]);
+    ``progress(samples_done, samples_total, label)`` after each part."""
+    from bench.records.inputfile import runtime_limits
 
+    cfg = runtime_limits()["long_run"]
     fd = _rate_ok(fd)
-    geom = default_geometry()
-    events: list = []
-    if shell:
-        from bench.safety.back_end import drive_with_shell
-        from bench.safety.front_end import front_end
-        from bench.safety.shell import load_params
+    rs = _RunStream(fd, ms, tilt=tilt, shell=shell,
+                    chunk_s=float(chunk_s or cfg["chunk_s"]),
+                    max_kept=int(max_kept_samples or cfg["max_kept_samples"]),
+                    margin=int(cfg["spline_margin"]))
+    return rs.run(progress)
 
-        p = load_params(geom)
-        fe = front_end(fd.f_AA, fd.omega_AA, fd.dt, p)
-        res = cwa.run(fe.f_AA, fe.omega_AA, fd.dt, ms, tilt=tilt)
-        run, be = drive_with_shell(res.t, res.S_I, res.beta_S, geom=geom, params=p)
-        events = list(fe.events) + list(be.events)
-    else:
-        res = cwa.run(fd.f_AA, fd.omega_AA, fd.dt, ms, tilt=tilt)
-        run = drive_cwa(res, geom=geom)
-    dt = fd.dt
-    comparison = {
-        "measured_vs_predicted": {
-            "f": compare_axes(run.f_meas, res.f_SS, dt, F_AXES, "m/s^2"),
-            "omega": compare_axes(run.omega_meas, res.omega_SS, dt, W_AXES, "rad/s")},
-        "measured_vs_aircraft": {
-            "f": compare_axes(run.f_meas, fd.f_AA, dt, F_AXES, "m/s^2"),
-            "omega": compare_axes(run.omega_meas, fd.omega_AA, dt, W_AXES, "rad/s")},
-        "predicted_vs_aircraft": {
-            "f": compare_axes(res.f_SS, fd.f_AA, dt, F_AXES, "m/s^2"),
-            "omega": compare_axes(res.omega_SS, fd.omega_AA, dt, W_AXES, "rad/s")},
-        "definition": "rms of the difference, Pearson correlation, and the lag of the first "
-                      "signal behind the second (cross-correlation peak within +-0.5 s)"}
-    v_meas = vmpe(fd.f_AA, fd.omega_AA, run.f_meas, run.omega_meas, dt)
-    v_pred = vmpe(fd.f_AA, fd.omega_AA, res.f_SS, res.omega_SS, dt)
-    env = run_envelope(res, run, geom)
-    shell_doc = _shell_summary(shell, events, fd.dt)
-    env["limit_events_by_kind"].update(
-        {f"shell_{k}": v for k, v in shell_doc["events_by_kind"].items()})
-    env["limit_events"] = int(sum(env["limit_events_by_kind"].values()))
-    summary = {
-        "motion_set": ms.name, "input": fd.source, "samples": int(len(fd.t)),
-        "rate_hz": fd.rate_hz, "duration_s": fd.duration,
-        "vmpe": {"measured": v_meas.to_dict(), "predicted": v_pred.to_dict()},
-        "vmpe_norm": float(v_meas.VMPE_norm),
-        "vmpe_norm_predicted": float(v_pred.VMPE_norm),
-        "envelope": env, "limit_events": env["limit_events"],
-        "tilt_limited_samples": int(res.envelope.tilt_limited_samples[0]),
-        "comparison": comparison,
-        "bench": {"max_loop_error [m]": run.max_loop_error,
-                  "max_actuator_force [N]": float(np.abs(run.force).max()),
-                  "actuator_force_limit [N]": run.force_limit_N},
-        "reference_point": "pilot head (CWA reference point = measurement site)",
-        "shell": shell_doc,
-    }
-    perceived = {"aircraft": perceive(fd.f_AA, fd.omega_AA, dt),
-                 "measured": perceive(run.f_meas, run.omega_meas, dt),
-                 "predicted": perceive(res.f_SS, res.omega_SS, dt)}
-    return RunResult(fd, ms, res, run, geom, summary, perceived)
+
+class _RunStream:
+    """The chunked pipeline of one bench run (module docstring)."""
+
+    def __init__(self, fd, ms, *, tilt, shell, chunk_s, max_kept, margin):
+        from bench.physics.drive import LegDriveStream, PoseResampler, default_model
+        from bench.physics.geometry import default_geometry
+        from cwa.vmpe import VMPEStream
+
+        self.fd, self.ms, self.shell, self.tilt = fd, ms, shell, tilt
+        self.geom = default_geometry()
+        self.dt = dt = fd.dt
+        self.N = len(fd.t)
+        self.n_chunk = max(2, int(round(chunk_s / dt)))
+        self.every = max(1, math.ceil(self.N / max_kept))
+        m = default_model()
+        self.dt_phys = m.opt.timestep
+        self.cw = cwa.ChunkedCWA(dt, ms, tilt=tilt)
+        self.resampler = PoseResampler(dt, self.dt_phys, margin)
+        self.drive = LegDriveStream(dt, geom=self.geom, model=m,
+                                    segment_steps=int(round(chunk_s / self.dt_phys)))
+        self.fe = self.be = None
+        if shell:
+            from bench.safety.back_end import BackEndStream
+            from bench.safety.front_end import FrontEndStream
+            from bench.safety.shell import load_params
+
+            p = load_params(self.geom)
+            self.fe = FrontEndStream(dt, p)
+            self.be = BackEndStream(self.dt_phys, self.geom, p)
+        self.vmpe = VMPEStream(dt, 2)
+        self.env = EnvelopeStream(self.geom, self.drive.force_limit_N)
+        self.cmp = {(name, kind): CompareStream(dt, F_AXES if kind == "f" else W_AXES,
+                                                "m/s^2" if kind == "f" else "rad/s")
+                    for name, _, _ in _COMPARE for kind in ("f", "omega")}
+        self.pending = []  # CWA results waiting for the bench's samples
+        self.kept = {"cwa": [], "bench": [], "air": [], "perc": []}
+        self.j = 0  # samples done
+        self.max_loop = 0.0
+        self.max_force = 0.0
+
+    def run(self, progress) -> RunResult:
+        from bench.physics.kinematics import check_reach, leg_lengths
+
+        fd, N = self.fd, self.N
+        if not self.shell:  # a pose out of reach is refused before any physics
+            self._check_reach_first()
+        for a in range(0, N, self.n_chunk):
+            b = min(N, a + self.n_chunk)
+            final = b == N
+            f, w = fd.f_AA[a:b], fd.omega_AA[a:b]
+            if self.fe is not None:
+                f, w = self.fe.push(f, w)
+            res = self.cw.push(f, w, final)
+            self.envelope = res.envelope
+            self.env.push_cwa(res)
+            self.pending.append(res)
+            k0, pose, M, _ = self.resampler.push(res.pose, final)
+            self.env.push_knots(M)
+            tp = self.dt_phys * np.arange(k0, k0 + len(pose))
+            if self.be is not None:
+                L = np.empty((len(pose), 6))
+                pc = np.empty((len(pose), 6))
+                for lo in range(0, len(pose), _BACK_END_BLOCK):
+                    hi = lo + _BACK_END_BLOCK
+                    L[lo:hi], _, pc[lo:hi], _ = self.be.push(pose[lo:hi], tp[lo:hi])
+            else:
+                L = leg_lengths(pose[:, :3], pose[:, 3:], self.geom, check=False)
+                check_reach(L, self.geom, t=tp)  # the spline's overshoot between samples
+                pc = pose
+            self._consume(self.drive.push(L, pc, final))
+            if progress is not None:
+                progress(b, N, "run")
+        return self._result()
+
+    def _check_reach_first(self) -> None:
+        from bench.physics.kinematics import leg_lengths
+
+        cw = cwa.ChunkedCWA(self.dt, self.ms, tilt=self.tilt)
+        for a in range(0, self.N, self.n_chunk):
+            b = min(self.N, a + self.n_chunk)
+            r = cw.push(self.fd.f_AA[a:b], self.fd.omega_AA[a:b], b == self.N)
+            leg_lengths(r.S_I, r.beta_S, self.geom, t=r.t)
+
+    def _consume(self, cols: dict) -> None:
+        """Bench samples j .. j + n: match them with the CWA's and the aircraft's."""
+        n = len(cols["t"])
+        if not n:
+            return
+        j0, j1 = self.j, self.j + n
+        res = self._take_cwa(n)
+        air_f, air_w = self.fd.f_AA[j0:j1], self.fd.omega_AA[j0:j1]
+        sig = {"meas": (cols["f_meas"], cols["omega_meas"]), "pred": (res.f_SS, res.omega_SS),
+               "air": (air_f, air_w)}
+        for name, x, ref in _COMPARE:
+            self.cmp[(name, "f")].push(sig[x][0], sig[ref][0])
+            self.cmp[(name, "omega")].push(sig[x][1], sig[ref][1])
+        perc = self.vmpe.push(air_f, air_w, [sig["meas"], sig["pred"]], keep=True)
+        self.env.push_bench(cols)
+        self.max_loop = max(self.max_loop, float(cols["loop_error"].max()))
+        self.max_force = max(self.max_force, float(np.abs(cols["force"]).max()))
+        sel = np.flatnonzero((j0 + np.arange(n)) % self.every == 0)
+        self.kept["cwa"].append(_take(res, sel))
+        self.kept["bench"].append({k: v[sel] for k, v in cols.items()})
+        self.kept["air"].append((self.fd.t[j0:j1][sel], air_f[sel], air_w[sel]))
+        self.kept["perc"].append([p[sel] for p in perc])
+        self.j = j1
+
+    def _take_cwa(self, n: int):
+        """The next n CWA samples from the pending results, as one result."""
+        got, need = [], n
+        while need:
+            r = self.pending[0]
+            k = len(r.t)
+            if k <= need:
+                got.append(r)
+                self.pending.pop(0)
+                need -= k
+            else:
+                got.append(_take(r, np.arange(need)))
+                self.pending[0] = _take(r, np.arange(need, k))
+                need = 0
+        return _concat(got)
+
+    def _result(self) -> RunResult:
+        from bench.physics.drive import BenchRun
+        from cwa.perception import Perceived
+
+        if self.j != self.N:  # pragma: no cover - a pipeline defect, not an input error
+            raise RunFailure(f"the run produced {self.j} of {self.N} samples")
+        fd, dt, geom = self.fd, self.dt, self.geom
+        envelope = self.envelope  # the CWA's, of the whole record (after the final part)
+        env = self.env.result(envelope)
+        events = list(self.fe.events() if self.fe else ()) + list(
+            self.be.events() if self.be else ())
+        shell_doc = _shell_summary(self.shell, events, dt)
+        env["limit_events_by_kind"].update(
+            {f"shell_{k}": v for k, v in shell_doc["events_by_kind"].items()})
+        env["limit_events"] = int(sum(env["limit_events_by_kind"].values()))
+        comparison = {name: {kind: self.cmp[(name, kind)].result() for kind in ("f", "omega")}
+                      for name, _, _ in _COMPARE}
+        comparison["definition"] = ("rms of the difference, Pearson correlation, and the lag "
+                                    "of the first signal behind the second (cross-correlation "
+                                    "peak within +-0.5 s)")
+        v_meas, v_pred = self.vmpe.result()
+        summary = {
+            "motion_set": self.ms.name, "input": fd.source, "samples": int(self.N),
+            "rate_hz": fd.rate_hz, "duration_s": fd.duration,
+            "vmpe": {"measured": v_meas.to_dict(), "predicted": v_pred.to_dict()},
+            "vmpe_norm": float(v_meas.VMPE_norm),
+            "vmpe_norm_predicted": float(v_pred.VMPE_norm),
+            "envelope": env, "limit_events": env["limit_events"],
+            "tilt_limited_samples": int(envelope.tilt_limited_samples[0]),
+            "comparison": comparison,
+            "bench": {"max_loop_error [m]": self.max_loop,
+                      "max_actuator_force [N]": self.max_force,
+                      "actuator_force_limit [N]": self.drive.force_limit_N},
+            "reference_point": "pilot head (CWA reference point = measurement site)",
+            "shell": shell_doc,
+            "series_kept_every": self.every,
+        }
+        t, f, w = (np.concatenate(x) for x in zip(*self.kept["air"], strict=True))
+        meta = dict(fd.meta)
+        if self.every > 1:
+            meta["kept_every"] = str(self.every)
+        fd_kept = FlightData(t=t, f_AA=f, omega_AA=w, source=fd.source, comments=fd.comments,
+                             meta=meta)
+        res = _concat(self.kept["cwa"], envelope)
+        bcols = {k: np.concatenate([c[k] for c in self.kept["bench"]])
+                 for k in self.kept["bench"][0]}
+        bench = BenchRun(rate_hz=fd.rate_hz / self.every, force_limit_N=self.drive.force_limit_N,
+                         leg_velocity_max_m_s=geom.leg_velocity_max_m_s, **bcols)
+        pa, pm, pp = (np.concatenate(x) for x in zip(*self.kept["perc"], strict=True))
+        perceived = {k: Perceived(f=v[:, :3], omega=v[:, 3:], dt=dt, hold="foh",
+                                  thresholds=False)
+                     for k, v in (("aircraft", pa), ("measured", pm), ("predicted", pp))}
+        return RunResult(fd_kept, self.ms, res, bench, geom, summary, perceived, self.every)
+
+
+_CWA_SERIES = ("t", "S_I", "S_I_dot", "S_I_ddot", "beta_S", "beta_S_dot", "beta_S_ddot",
+               "f_SS", "omega_SS", "tilt_target", "tilt", "tilt_limited", "f_LP")
+
+
+def _take(res, idx):
+    """The samples ``idx`` of a single-set CWAResult."""
+    import dataclasses
+
+    return dataclasses.replace(res, **{k: getattr(res, k)[idx] for k in _CWA_SERIES})
+
+
+def _concat(parts, envelope=None):
+    import dataclasses
+
+    out = {k: np.concatenate([getattr(p, k) for p in parts]) for k in _CWA_SERIES}
+    return dataclasses.replace(parts[-1], envelope=envelope or parts[-1].envelope, **out)
 
 
 def _shell_summary(enabled: bool, events, dt: float) -> dict:
