@@ -100,9 +100,16 @@ def _h5_tree(group) -> dict:
 def child_parse(kind: str, path: str, conn, mem_bytes: int, cpu_s: int) -> None:
     """In the child: bound memory and CPU, parse, flatten, send ("ok", columns) or
     ("error", message)."""
+    import faulthandler
+    import os
     import resource
     import warnings
 
+    # nothing from the child on the terminal: a crash is reported by the parent in one line
+    # (pytest or PYTHONFAULTHANDLER would dump tracebacks; libhdf5 prints error stacks)
+    faulthandler.disable()
+    with open(os.devnull, "wb") as null:
+        os.dup2(null.fileno(), 2)
     try:
         with open("/proc/self/statm") as fh:
             vm_now = int(fh.read().split()[0]) * resource.getpagesize()

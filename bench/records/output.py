@@ -290,8 +290,26 @@ def _fsync_dir(d: Path) -> None:
 @contextlib.contextmanager
 def staged_file(path: str | Path) -> Iterator[Path]:
     """A temporary file that becomes ``path``: in the active result set (moved at its commit)
-    or, without one, moved into place when the block ends. On an exception it is deleted."""
+    or, without one, moved into place when the block ends. On an exception it is deleted; an
+    OSError that names no file (a write on a full disk) is given ``path``'s name."""
     path = Path(path)
+    with _named(path):
+        with _staged(path) as tmp:
+            yield tmp
+
+
+@contextlib.contextmanager
+def _named(path: Path) -> Iterator[None]:
+    try:
+        yield
+    except OSError as e:
+        if e.filename is not None or e.errno is None:
+            raise
+        raise type(e)(e.errno, e.strerror, str(path)) from None
+
+
+@contextlib.contextmanager
+def _staged(path: Path) -> Iterator[Path]:
     rs = active_result_set()
     if rs is not None:
         tmp = rs.temp_for(path)
