@@ -72,6 +72,9 @@ def test_every_command_is_wrapped_by_the_error_path():
     def walk(group, path):
         for name, c in group.commands.items():
             if hasattr(c, "commands"):
+                if c.invoke_without_command and not getattr(c.callback,
+                                                            "__hexbench_error_path__", False):
+                    missing.append(f"{path} {name}".strip())  # the group runs on its own
                 walk(c, f"{path} {name}")
             elif not getattr(c.callback, "__hexbench_error_path__", False):
                 missing.append(f"{path} {name}".strip())

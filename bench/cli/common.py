@@ -9,7 +9,8 @@ wraps each one; a test checks that every registered command is wrapped):
 * exit 1, one line: a run that failed on good input (:class:`cwa.errors.RunFailure`, an
   ``OSError`` without a file, out of memory, or an internal error -- ``HEXBENCH_DEBUG=1``
   shows its traceback);
-* exit 130 on Ctrl-C (SIGINT) and 143 on SIGTERM, one line, at any moment;
+* exit 130 on Ctrl-C (SIGINT) and 143 on SIGTERM, one line, at any moment (141 and no line
+  when the reader of stdout has gone, as in ``hexbench sets | head -1``);
 * the output location is checked before any computation (:func:`check_output_location`), and
   the command's files are one result set (``bench.records.output``): committed together on
   exit 0 or 1 (a failed stress scenario is a result), deleted on anything else.
@@ -45,7 +46,7 @@ MotionSetOpt = Annotated[str, typer.Option("--motion-set", "-m",
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress or summary output.")]
 
 PREFIX = "hexbench: "
-EXIT_INPUT, EXIT_RUN, EXIT_INTERRUPT, EXIT_TERM = 2, 1, 130, 143
+EXIT_INPUT, EXIT_RUN, EXIT_INTERRUPT, EXIT_TERM, EXIT_PIPE = 2, 1, 130, 143, 141
 # suffixes that make `--out PATH` a file rather than a folder (scenario, fly)
 FILE_SUFFIXES = frozenset({".csv", ".txt", ".json", ".toml", ".rrd", ".mat", ".h5", ".hdf5",
                            ".png", ".html"})
@@ -99,6 +100,12 @@ def report(e: BaseException) -> int:
         msg = str(e).splitlines()[0] if str(e).strip() else type(e).__name__
         typer.echo(f"{PREFIX}run failed: {_line(msg)}", err=True)
         return EXIT_RUN
+    if isinstance(e, BrokenPipeError):  # `hexbench sets | head`: the reader left; say nothing
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        return EXIT_PIPE
     if isinstance(e, OSError):
         typer.echo(f"{PREFIX}error: {_line(os_error_line(e))}", err=True)
         return EXIT_INPUT if e.filename is not None else EXIT_RUN

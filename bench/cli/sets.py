@@ -19,6 +19,7 @@ def register(app: typer.Typer) -> None:
 
 
 @sets_app.callback()
+@handles_input_errors
 def sets_list(ctx: typer.Context) -> None:
     """List the shipped motion sets with their source."""
     if ctx.invoked_subcommand is not None:
