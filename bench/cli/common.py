@@ -144,9 +144,12 @@ def check_output_location(path: str | Path, *, is_file: bool = False) -> None:
             anc = anc.parent
         if not anc.is_dir():
             raise InputError(f"--out {path}: {anc} is a file, so no {what} can be made under it")
-        fd, probe = tempfile.mkstemp(prefix=".hexbench-probe.", dir=anc)
-        os.close(fd)
-        os.unlink(probe)
+        from bench.records.output import signals_deferred
+
+        with signals_deferred():  # no probe file left behind by a Ctrl-C
+            fd, probe = tempfile.mkstemp(prefix=".hexbench-probe.", dir=anc)
+            os.close(fd)
+            os.unlink(probe)
     except OSError as e:
         raise InputError(f"--out {path}: cannot write there ({os_error_line(e)})") from None
 

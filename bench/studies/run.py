@@ -14,7 +14,8 @@ time series are decimated: every ``kept_every``-th sample is kept (all of them u
 (about 60 MB for 3 h at 100 Hz), one part's working arrays and the kept samples, whatever
 the record's length; time is linear in it. The stages' chunked forms are bit-equal to their
 whole-record forms except the spline windows (equal to rounding); a run in many parts
-matches a run in one to 1e-9 (tested).
+matches a run in one to 1e-9 (tested). A record below 50 Hz or above 2 kHz is first resampled
+as a whole (to 100 Hz or 1 kHz; ``flightdata.resample``), in memory proportional to it.
 """
 
 from __future__ import annotations
