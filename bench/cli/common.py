@@ -204,20 +204,23 @@ def handles_input_errors(fn=None, *, out_is_file: bool | None = None):
                         # or as the one error line
                         warnings.simplefilter("ignore")
                     rv = fn(*args, **kwargs)
+                ended = None
             except typer.Exit as e:
-                if e.exit_code in (0, EXIT_RUN):
-                    rs.commit()  # a result with failures in it (stress) is still a result
-                else:
-                    rs.abort()
-                raise
+                rv, ended = None, e
             except BaseException:
                 rs.abort()
                 raise
-            try:
-                rs.commit()
-            except BaseException:
+            # exit 0, or 1 with a result (a stress scenario that failed is still a result)
+            if ended is None or ended.exit_code in (0, EXIT_RUN):
+                try:
+                    rs.commit()
+                except BaseException:
+                    rs.abort()  # the temporaries left; a no-op once the renames are done
+                    raise
+            else:
                 rs.abort()
-                raise
+            if ended is not None:
+                raise ended
             return rv
         except (typer.Exit, typer.Abort, SystemExit):
             raise

@@ -128,7 +128,8 @@ def assemble(path: Path, columns: Mapping[str, tuple[np.ndarray, str | None]],
             arr = arr.astype(float)
         except (TypeError, ValueError):
             raise InputError(f"{path}: column {name!r} is not numeric") from None
-        data[s] = arr * UNITS[s][unit]
+        with np.errstate(all="ignore"):  # a non-finite result is named by validate()
+            data[s] = arr * UNITS[s][unit]
         units[s] = unit
     n = len(data["t"])
     for s in SIGNALS:
