@@ -2,10 +2,10 @@
 
 A synthetic record (band-limited turbulence and slow manoeuvres at 100 Hz, made here with a
 fixed seed and written to a temporary CSV) of 10 min, 1 h and 3 h runs through the whole
-command (`hexbench run`, safety shell on), each in a fresh process; the script prints its
-peak resident memory and wall time, and the wall time per record-second at 1 h and 3 h
-against 10 min (1.0 = linear in the length). Target (issue 14): a 3-hour record under 2 GB,
-time linear in its length.
+command (`hexbench run -m OP --export csv`, safety shell on), each in a fresh process; the
+script prints its peak resident memory and wall time, and the wall time per record-second at
+1 h and 3 h against 10 min (1.0 = linear in the length). Target (issue 14): a 3-hour record
+under 2 GB, time linear in its length.
 
     .venv/bin/python benchmarks/long_record.py             # 10 min, 1 h, 3 h (~20 min here)
     .venv/bin/python benchmarks/long_record.py --minutes 10 60
@@ -64,7 +64,7 @@ def run_once(csv: Path, out: Path) -> tuple[float, float]:
             "m = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024; "
             "print(dt, m, r.returncode)")
     cmd = [sys.executable, "-c", code, str(ROOT / ".venv/bin/hexbench"), "run", str(csv),
-           "-m", "OP", "--out", str(out), "-q"]
+           "-m", "OP", "--out", str(out), "--export", "csv", "-q"]
     env = dict(os.environ, RERUN_ANALYTICS_ENABLED="false", CI="1")
     r = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
     wall, mem, rc = r.stdout.split()[-3:]
