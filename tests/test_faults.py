@@ -322,6 +322,16 @@ def test_empty_truncated_and_inflated_mat_files(tmp_path):
                                        tmp_path / "o"), 2), name
 
 
+@pytest.mark.parametrize("libver", ["earliest", "latest"])  # superblock versions 0 and 3
+def test_truncated_hdf5_is_refused_before_libhdf5_reads_it(tmp_path, libver):
+    p = tmp_path / "rec.h5"
+    with h5py.File(p, "w", libver=libver) as h:
+        h["t"] = np.arange(10.0)
+    (tmp_path / "cut.h5").write_bytes(p.read_bytes()[:-64])
+    assert "superblock declares" in one_line(invoke("inspect", tmp_path / "cut.h5", "--out",
+                                                    tmp_path / "o"), 2)
+
+
 def test_broken_external_link_in_hdf5(tmp_path):
     p = tmp_path / "link.h5"
     with h5py.File(p, "w") as h:

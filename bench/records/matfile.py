@@ -75,17 +75,52 @@ def check_mat_v5_structure(path: Path, size: int) -> None:
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
 
-def is_hdf5(path: Path, size: int) -> bool:
-    """The HDF5 signature at byte 0, 512, 1024, ... (a user block may precede it; MATLAB
-    v7.3 files have one of 512 bytes)."""
+def hdf5_offset(path: Path, size: int) -> int | None:
+    """Where the HDF5 signature is: byte 0, 512, 1024, ... (a user block may precede it;
+    MATLAB v7.3 files have one of 512 bytes), None if nowhere."""
     with open(path, "rb") as fh:
         off = 0
         while off + 8 <= size:
             fh.seek(off)
             if fh.read(8) == _HDF5_SIGNATURE:
-                return True
+                return off
             off = 512 if off == 0 else 2 * off
-    return False
+    return None
+
+
+def is_hdf5(path: Path, size: int) -> bool:
+    return hdf5_offset(path, size) is not None
+
+
+def check_hdf5_superblock(path: Path, size: int, at: int) -> None:
+    """Refuse an HDF5 file shorter than the end-of-file address its superblock declares (a
+    truncated file), before libhdf5 reads it. Superblock versions 0-3 (HDF5 file format
+    specification, sec. II.A)."""
+    import struct
+
+    with open(path, "rb") as fh:
+        fh.seek(at)
+        sb = fh.read(96)
+    if len(sb) < 12:
+        raise InputError(f"{path}: truncated HDF5 superblock")
+    version = sb[8]
+    if version in (0, 1):
+        o, pos = sb[13], 24 if version == 0 else 28  # size of offsets; where addresses start
+    elif version in (2, 3):
+        o, pos = sb[9], 12
+    else:
+        raise InputError(f"{path}: unknown HDF5 superblock version {version} (corrupt file?)")
+    if o not in (2, 4, 8):
+        raise InputError(f"{path}: HDF5 superblock with {o}-byte offsets (corrupt file?)")
+    fmt = {2: "<H", 4: "<I", 8: "<Q"}[o]
+    if len(sb) < pos + 3 * o:
+        raise InputError(f"{path}: truncated HDF5 superblock")
+    eof = struct.unpack_from(fmt, sb, pos + 2 * o)[0]  # absolute, past the last HDF5 byte
+    if eof == (1 << (8 * o)) - 1:  # undefined address
+        return
+    if eof > size:
+        raise InputError(f"{path}: the HDF5 superblock declares {eof} bytes, the file has "
+                         f"{size} (truncated or corrupt)")
 
 
 def _context():
@@ -169,6 +204,8 @@ def read_hdf5(path: str | Path, column_map=None, fmt: str = "hdf5") -> FlightDat
     """Read an HDF5 file (or MATLAB v7.3): vector datasets, unit in an attribute ``unit``."""
     path = Path(path)
     size = check_input_file(path)
-    if not is_hdf5(path, size):
+    at = hdf5_offset(path, size)
+    if at is None:
         raise InputError(f"{path}: not an HDF5 file (no HDF5 signature)")
+    check_hdf5_superblock(path, size, at)
     return assemble(path, parse_untrusted(path, "hdf5", size), column_map, (), fmt)
