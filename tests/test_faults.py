@@ -489,7 +489,7 @@ def test_sigterm_mid_run_leaves_the_previous_result_and_no_temporaries(tmp_path)
     old = {"run.json": b'{"previous": true}\n', "run.rrd": b"previous rrd"}
     for k, v in old.items():
         (out / k).write_bytes(v)
-    src = record(tmp_path, seconds=30.0)
+    src = record(tmp_path, seconds=20.0)
     p = _spawn("run", src, "--out", out, "--export", "csv")
     assert p.stdout.readline().startswith("bench run of")  # the input is read: computing
     time.sleep(0.5)
