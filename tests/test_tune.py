@@ -14,7 +14,7 @@ from bench.cli import app
 from bench.physics.geometry import default_geometry
 from bench.physics.kinematics import leg_lengths
 from bench.records.readers import read_flight_data
-from bench.studies.problem import DEFAULT_DATA, leg_limits, make_problem, read_records
+from bench.studies.problem import SYNTHETIC_DATA, leg_limits, make_problem, read_records
 from cwa.errors import InputError
 from cwa.tune import (
     CMAConfig,
@@ -36,7 +36,7 @@ runner = CliRunner()
 
 @pytest.fixture(scope="module")
 def records():
-    return read_records(DEFAULT_DATA)
+    return read_records(SYNTHETIC_DATA)
 
 
 # --- the leg envelope in the compiled CWA pass -------------------------------------------------
@@ -186,7 +186,7 @@ def test_reported_best_set_is_feasible_on_the_bench(tuned, records):
 
     prob, r = tuned["OP"]
     ms = prob.motion_set(r.x, "OP-test")
-    for path in DEFAULT_DATA:
+    for path in SYNTHETIC_DATA:
         s = bench_run(read_flight_data(path), ms).summary
         assert s["limit_events"] == 0, (path, s["envelope"]["limit_events_by_kind"])
         assert s["envelope"]["max_dof_fraction"] <= 1.0
@@ -211,10 +211,11 @@ def test_tuner_acceleration_is_the_one_the_bench_executes(records):
     x = np.array([TRA_OF_THE_CWA_ACCELERATION[n] for n in prob.names])
     ev = prob.evaluate(x[None])
     assert not ev.feasible[0] and ev.fractions["acceleration"][0, 3] > 1.0  # roll
-    old = TuneProblem(prob.base, prob.genes, records, prob.legs, acceleration="cwa")
+    old = TuneProblem(prob.base, prob.genes, records, prob.legs, limits=prob.limits,
+                      acceleration="cwa")
     ev_old = old.evaluate(x[None])
     assert ev_old.feasible[0] and ev_old.fractions["acceleration"][0, 3] < 0.7
-    s = bench_run(read_flight_data(DEFAULT_DATA[2]), prob.motion_set(x, "TRA-cwa-acc")).summary
+    s = bench_run(read_flight_data(SYNTHETIC_DATA[2]), prob.motion_set(x, "TRA-cwa-acc")).summary
     assert s["envelope"]["limit_events_by_kind"]["shell_pose_limit"] > 0
 
 
@@ -229,10 +230,10 @@ def test_leg_limits_from_geometry():
 # --- CLI ---------------------------------------------------------------------------------------
 def test_cli_tune_writes_outputs(tmp_path):
     out = tmp_path / "t"
-    r = runner.invoke(app, ["tune", "--data", str(DEFAULT_DATA[2]), "--tune", "rotational",
+    r = runner.invoke(app, ["tune", "--data", str(SYNTHETIC_DATA[2]), "--tune", "rotational",
                             "--method", "ga", "--population", "30", "--generations", "3",
-                            "--compare", "cma", "--robustness-seeds", "2", "--out", str(out),
-                            "--quiet"])
+                            "--compare", "cma,de", "--robustness-seeds", "2", "--out",
+                            str(out), "--quiet"])
     assert r.exit_code == 0, r.output
     s = json.loads((out / "tune.json").read_text())
     assert s["best_fitness"] > 0 and len(s["history"]) == 3
@@ -244,13 +245,24 @@ def test_cli_tune_writes_outputs(tmp_path):
     assert ms.param("K_HPx") == 0.35  # untouched ST value
     assert s["fitness"]["F"] == pytest.approx(s["best_fitness"])
     assert set(s["envelope"]) >= {"excursion", "leg_stroke", "max_fraction"}
-    assert set(s["comparison"]) == {"ga", "cma", "definition"}
+    assert set(s["comparison"]) == {"ga", "cma", "de", "definition"}
+    # one budget for every method (population x generations = 90): DE and CMA-ES spend it
+    # exactly, the GA at most; every method's best set is written and loads
+    for m, c in s["comparison"].items():
+        if m == "definition":
+            continue
+        assert c["budget_evaluations"] == 90
+        assert c["evaluations"] == 90 if m != "ga" else c["evaluations"] <= 90
+        other = cwa.load(out / c["set_file"])
+        assert other.name == f"ROT-{m}"
+        for k, v in c["tuned"].items():
+            assert other.param(k) == pytest.approx(v)
     assert len(s["robustness"]["records"]) == 3
     assert len(s["bench_check"]["records"]) == 1
     assert isinstance(s["bench_check"]["bench_feasible"], bool)
     assert (out / "convergence.png").stat().st_size > 1000
     assert (out / "robustness.png").stat().st_size > 1000
-    r2 = runner.invoke(app, ["cwa", str(DEFAULT_DATA[0]), "--motion-set",
+    r2 = runner.invoke(app, ["cwa", str(SYNTHETIC_DATA[0]), "--motion-set",
                              str(out / s["best_set_file"]), "--out", str(tmp_path / "c"),
                              "--quiet"])
     assert r2.exit_code == 0, r2.output

@@ -1,11 +1,12 @@
 """The ``hexbench`` command line (typer), one module per command group.
 
 Exports ``app`` (loaded on first use) and ``main``, the console script ``hexbench =
-bench.cli:main``. The modules: ``common`` (error path, shared options), ``sets``, ``cwa``,
-``demo``, ``run``, ``metrics`` (fitness), ``data`` (inspect, scenario), ``omct`` (predict,
-omct), ``bench`` (bench-response), ``envelope``, ``tune`` (tune, robustness, campaign),
-``stress``. A command parses its options, calls the studies below it and prints; no
-computation lives here, and nothing imports this package.
+bench.cli:main``. The modules: ``common`` (error path, shared options), ``progress`` (the
+display of long work), ``sets``, ``cwa``, ``demo``, ``run``, ``metrics`` (fitness), ``data``
+(inspect, scenario), ``omct`` (predict, omct), ``bench`` (bench-response), ``envelope``,
+``tune`` (tune, robustness, campaign), ``stress``, ``compare``, ``fly`` (JSBSim records). A
+command parses its options, calls the studies below it and prints; no computation lives here,
+and nothing imports this package.
 
 This file imports nothing at load time, so that ``main`` holds Ctrl-C from the first moment:
 an interrupt while typer, numpy or MuJoCo load is one line and exit 130 like any other.

@@ -7,7 +7,16 @@ from typing import Annotated
 
 import typer
 
-from bench.cli.common import QuietOpt, handles_input_errors, say
+from bench.cli.common import (
+    DEFAULT_MOTION_SET,
+    PlatformOpt,
+    QuietOpt,
+    fraction_text,
+    handles_input_errors,
+    load_set,
+    platform_of,
+    say,
+)
 
 
 def register(app: typer.Typer) -> None:
@@ -35,39 +44,12 @@ def _ints(spec: str, what: str) -> list[int]:
                          f"{spec!r}") from None
 
 
-class _Bars:
-    """One progress bar per optimiser run (generations for the GA, evaluations else)."""
-
-    def __init__(self, quiet: bool, generations: int, budget: int):
-        self.quiet, self.generations, self.budget = quiet, generations, budget
-        self.bar, self.method, self.pos = None, None, 0
-
-    def __call__(self, method: str, row: dict) -> None:
-        if self.quiet:
-            return
-        if method != self.method:
-            self.close()
-            self.method = method
-            n = self.generations if method == "ga" else self.budget
-            self.bar = typer.progressbar(length=n, label=f"tune ({method})")
-            self.bar.__enter__()
-            self.pos = 0
-        target = row["generation"] + 1 if method == "ga" else row["evaluations"]
-        target = min(target, self.bar.length)
-        self.bar.update(target - self.pos)
-        self.pos = target
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.__exit__(None, None, None)
-            self.bar = None
-
-
 def cmd_tune(
     data: Annotated[list[str] | None, typer.Option(
         "--data", help="Flight-data file(s); repeat or comma-separate. Default: the shipped "
-                       "superslide SS0/SS2/SS4 records.")] = None,
-    base: Annotated[str, typer.Option(help="Base motion set (name or file).")] = "ST",
+                       "JSBSim records (bench/data/flight/records).")] = None,
+    base: Annotated[str, typer.Option(help="Base motion set (name or file); ST as the thesis "
+                                           "(sec. 4.3).")] = DEFAULT_MOTION_SET,
     tune: Annotated[str, typer.Option(
         help="translational (K, omega of HP x,y,z and tilt LP x,y = TRA), rotational (HP "
              "phi,theta,psi = ROT) or all (OP).")] = "all",
@@ -81,47 +63,51 @@ def cmd_tune(
     compare: Annotated[str, typer.Option(
         help="Also run these methods on the same problem and budget, e.g. 'de,cma'.")] = "",
     robustness_seeds: Annotated[str, typer.Option(
-        help="Seeds of the robustness database (superslide SS0/2/4 x seeds); 'none' skips.")
-    ] = "2,3",
+        help="Robustness database: 'flight' (the shipped JSBSim records), seeds of generated "
+             "superslide records (SS0/2/4 x seeds, e.g. '2,3'), or 'none'.")] = "flight",
     bench_check: Annotated[bool, typer.Option(
         help="Re-run the best set on the MuJoCo bench on every tuning record.")] = True,
     unify: Annotated[bool, typer.Option(
         help="One gene for surge+sway, one for roll+pitch+yaw, one for the tilt LP x+y "
              "(the thesis' retuned sets, Table 4.7).")] = False,
     quiet: QuietOpt = False,
+    platform: PlatformOpt = None,
 ) -> None:
     """Tune a motion set offline with the thesis' binary GA, DE or CMA-ES.
 
     The objective is the fitness with eq. 4.1 and Table 4.4 (thesis 4.3); a candidate that
-    exceeds any Table 2.5 limit or leg limit on the data is infeasible. Writes tune.json,
-    the best set as TOML (usable with --motion-set PATH), convergence.png and
+    exceeds any single-DoF limit of the platform or leg limit on the data is infeasible.
+    Writes tune.json, the best set as TOML (usable with --motion-set PATH), convergence.png and
     robustness.png."""
+    from bench.cli.progress import Progress
     from bench.studies.problem import DEFAULT_DATA
     from bench.studies.tune import run_tune, write_tune
     from cwa.errors import InputError
 
     if data is not None and not _split(data):
         raise InputError(f"--data: no file given in {data!r}")
+    plat = platform_of(platform)
     files = _split(data) or [str(p) for p in DEFAULT_DATA]
     comp = [m for m in _split([compare]) if m != method]
-    seeds = _ints(robustness_seeds, "--robustness-seeds")
-    bars = _Bars(quiet, generations, population * generations)
-    try:
+    seeds = None if robustness_seeds.strip().lower() == "flight" else \
+        _ints(robustness_seeds, "--robustness-seeds")
+    load_set(base)  # into the provenance
+    with Progress("tune", units="evaluations", quiet=quiet) as bar:
         res = run_tune(files, base=base, group=tune, method=method, seed=seed,
                        population=population, generations=generations, compare=comp,
-                       robustness_seeds=seeds, progress=bars, bench_check=bench_check, unify=unify)
-    finally:
-        bars.close()
+                       robustness_seeds=seeds, progress=bar, bench_check=bench_check,
+                       unify=unify, platform=plat)
     paths = write_tune(res, out)
     s = res.summary
     if not quiet:
         if s["best_fitness"] is None:
             typer.echo("no feasible motion set found")
         else:
-            typer.echo(f"best {s['best_set']}: fitness {s['best_fitness']:.4f} (base "
-                       f"{s['base']} {s['base_evaluation']['fitness']:.4f}; thesis Table 4.8 "
+            typer.echo(f"best {s['best_set']}: F·variance {s['best_fitness']:.4f}, F "
+                       f"{s['fitness']['F_raw']:.4f} (base {s['base']} F·variance "
+                       f"{s['base_evaluation']['fitness']:.4f}; thesis Table 4.8 F "
                        f"{s['thesis_set']} {s['thesis_table_4_8_fitness'][s['thesis_set']]}), "
-                       f"largest limit fraction {s['envelope']['max_fraction']:.3f}, "
+                       f"largest limit fraction {fraction_text(s['envelope']['max_fraction'])}, "
                        f"{s['evaluations']} evaluations, {s['generations']} generations, "
                        f"{s['seconds']:.1f} s")
             for k, v in s["tuned"].items():
@@ -134,8 +120,11 @@ def cmd_tune(
                            "(see tune.json bench_check)")
         for m, c in s.get("comparison", {}).items():
             if m != "definition":
-                typer.echo(f"  {m}: best {c['best_fitness']} after {c['evaluations']} "
-                           f"evaluations ({c['seconds']:.1f} s)")
+                best = "none feasible" if c["best_fitness"] is None else \
+                    f"{c['best_fitness']:.4f}"
+                typer.echo(f"  {m}: best F·variance {best} after "
+                           f"{c['evaluations']} of {c['budget_evaluations']} evaluations "
+                           f"({c['seconds']:.1f} s) -> {c['set_file']}")
     for p in paths:
         typer.echo(f"wrote {p}")
 
@@ -143,34 +132,62 @@ def cmd_tune(
 def cmd_robustness(
     sets: Annotated[str, typer.Option(help="Comma-separated motion sets (names or files).")
                     ] = "ST,TRA,ROT,OP",
-    sea_states: Annotated[str, typer.Option(help="Sea states of the database.")] = "0,2,4",
-    seeds: Annotated[str, typer.Option(help="Scenario seeds of the database.")] = "2,3",
+    data: Annotated[list[str] | None, typer.Option(
+        "--data", help="Flight-data file(s) of the database; repeat or comma-separate. "
+                       "Default: the shipped JSBSim records.")] = None,
+    sea_states: Annotated[str | None, typer.Option(
+        help="Instead: generated superslide records at these sea states (with --seeds).")
+    ] = None,
+    seeds: Annotated[str | None, typer.Option(
+        help="Scenario seeds of the generated records (default 2,3 with --sea-states).")
+    ] = None,
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("recordings/robustness"),
     quiet: QuietOpt = False,
+    platform: PlatformOpt = None,
 ) -> None:
-    """Spread of each set's predicted envelope and VMPE over a database of generated records
-    (thesis sec. 4.3.3, Fig. 4.20): robustness.json and robustness.png."""
-    import cwa
+    """Spread of each set's predicted envelope and VMPE over a database of records (thesis
+    sec. 4.3.3, Fig. 4.20): robustness.json and robustness.png. Default database: the shipped
+    JSBSim records; --sea-states/--seeds: generated synthetic superslide records instead."""
+    from bench.cli.progress import Progress
     from bench.records.output import atomic_write_text, json_text
-    from bench.studies.robustness import scenario_records, spread, spread_figure
+    from bench.studies.problem import read_records
+    from bench.studies.robustness import (
+        describe_flight_database,
+        flight_records,
+        scenario_records,
+        spread,
+        spread_figure,
+    )
     from cwa.errors import InputError
 
-    ms = [cwa.load(s) for s in _split([sets])]
+    plat = platform_of(platform)
+    ms = [load_set(s) for s in _split([sets])]
     if not ms:
         raise InputError("--sets: no motion set given")
-    ss, sd = _ints(sea_states, "--sea-states"), _ints(seeds, "--seeds")
-    if not ss or not sd:
-        raise InputError("--sea-states and --seeds need at least one value each")
-    say(quiet, f"generating {len(ss) * len(sd)} superslide records ...")
-    db = scenario_records(tuple(ss), tuple(sd))
-    sp = spread(ms, db)
-    sp["database"] = f"superslide at sea states {ss} x seeds {sd} (bench.records.scenario), 50 Hz"
+    files = _split(data)
+    if sea_states is None and seeds is None:
+        db = read_records(files) if files else flight_records()
+        what = ", ".join(files) if files else describe_flight_database()
+    else:
+        if files:
+            raise InputError("--data and --sea-states/--seeds exclude each other")
+        ss = _ints(sea_states if sea_states is not None else "0,2,4", "--sea-states")
+        sd = _ints(seeds if seeds is not None else "2,3", "--seeds")
+        if not ss or not sd:
+            raise InputError("--sea-states and --seeds need at least one value each")
+        say(quiet, f"generating {len(ss) * len(sd)} superslide records ...")
+        db = scenario_records(tuple(ss), tuple(sd))
+        what = f"superslide at sea states {ss} x seeds {sd} (bench.records.scenario), 50 Hz"
+    with Progress("robustness", units="set x record", quiet=quiet) as bar:
+        sp = spread(ms, db, plat, progress=bar)
+    sp["database"] = what
     spread_figure(sp, out / "robustness.png")
     atomic_write_text(out / "robustness.json", json_text(sp))
     if not quiet:
         for name, d in sp["sets"].items():
-            typer.echo(f"{name:<10} fitness {d['fitness']:7.3f}  max limit fraction "
-                       f"{d['max_fraction']['min']:.3f}..{d['max_fraction']['max']:.3f}  "
+            typer.echo(f"{name:<10} F·variance {d['fitness']:7.3f} (F {d['fitness_raw']:.3f})"
+                       f"  max limit fraction {d['max_fraction']['min']:.3f}.."
+                       f"{fraction_text(d['max_fraction']['max'])}  "
                        f"VMPE_norm {d['vmpe_norm_predicted']['min']:.4f}.."
                        f"{d['vmpe_norm_predicted']['max']:.4f}")
     typer.echo(f"wrote {out / 'robustness.json'}")
@@ -181,17 +198,29 @@ def cmd_campaign(
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("recordings/campaign"),
     sets: Annotated[str, typer.Option(help="Motion sets (rows of Table 3.5).")
                     ] = "NO,ST,TRA,ROT,OP",
-    sea_states: Annotated[str, typer.Option(help="Sea states (columns of Table 3.5).")
-                          ] = "0,2,4",
-    seed: Annotated[int, typer.Option(help="Scenario seed.")] = 1,
+    data: Annotated[list[str] | None, typer.Option(
+        "--data", help="Flight-data files as the columns; repeat or comma-separate. Default: "
+                       "the shipped JSBSim records.")] = None,
+    sea_states: Annotated[str | None, typer.Option(
+        help="Instead: Table 3.5's columns, a generated superslide record per sea state "
+             "(e.g. 0,2,4).")] = None,
+    seed: Annotated[int, typer.Option(help="Scenario seed (with --sea-states).")] = 1,
     quiet: QuietOpt = False,
+    platform: PlatformOpt = None,
 ) -> None:
-    """The offline test matrix of thesis Table 3.5: every motion set x sea state through the
-    MuJoCo bench on a generated superslide record; campaign.json, campaign.md, campaign.png."""
+    """The offline test matrix of thesis Table 3.5: every motion set x record through the
+    MuJoCo bench (default records: the shipped JSBSim database; --sea-states: generated
+    superslide records as Table 3.5's columns); campaign.json, campaign.md, campaign.png."""
+    from bench.cli.progress import Progress
     from bench.studies.campaign import run_campaign, write_campaign
 
     names = _split([sets])
-    ss = _ints(sea_states, "--sea-states")
-    res = run_campaign(names, ss, seed, progress=None if quiet else typer.echo)
+    ss = None if sea_states is None else _ints(sea_states, "--sea-states")
+    for n in names:
+        load_set(n)  # into the provenance (and a bad name fails here)
+    plat = platform_of(platform)
+    with Progress("campaign", units="steps", quiet=quiet) as bar:
+        res = run_campaign(names, ss, seed, progress=bar, data=_split(data) or None,
+                           platform=plat)
     for p in write_campaign(res, out):
         typer.echo(f"wrote {p}")

@@ -19,12 +19,14 @@ from bench.omct.engines import PointResult, analysis_mask, cwa_batch, first_harm
 
 
 def mujoco_engine(ms, tests, defn, *, dt: float = 0.01, workers: int | None = None,
-                  keep_series: bool = False, progress=None):
+                  keep_series: bool = False, progress=None, platform=None):
+    """``platform``: the bench's motion platform (default: the default platform); bind it with
+    ``functools.partial`` to hand the engine to ``run_omct``."""
     from bench.physics.drive import drive_batch
-    from bench.physics.geometry import default_geometry
+    from bench.platform.definition import resolve
     from bench.safety.usage import leg_usage
 
-    geom = default_geometry()
+    geom = resolve(platform)
     workers = workers or os.cpu_count() or 1
     results = {t.id: [None] * len(defn.omegas) for t in tests}
     series = {}
@@ -56,18 +58,22 @@ def mujoco_engine(ms, tests, defn, *, dt: float = 0.01, workers: int | None = No
     units = [(k, sub) for k in range(len(defn.omegas))
              for sub in (tests[:half], tests[half:]) if sub]
     units.sort(key=lambda u: -defn.window(u[0])[2] * len(u[1]))
+    n_points, done = len(tests) * len(defn.omegas), 0
     with ThreadPoolExecutor(max_workers=workers) as ex:
         for k, out in ex.map(group, units):
             for tid, pr, ser in out:
                 results[tid][k] = pr
                 if ser is not None:
                     series[(tid, k)] = ser
-            if progress:
-                progress(k)
+            done += len(out)
+            if progress:  # (test points done, total, label), bench.cli.progress
+                progress(done, n_points, f"bench, {defn.omegas[k]:.3g} rad/s, tests "
+                                         + ",".join(str(tid) for tid, _, _ in out))
     return results, series
 
 
 mujoco_engine.note = ("MuJoCo engine: the CWA demand of each test point drives the closed-chain "
-                      "Stewart platform (models/hexapod.xml, 1 ms step); gain and phase are of "
+                      "Stewart platform (the platform's generated model, 1 ms step); gain and "
+                      "phase are of "
                       "the pilot-site accelerometer/gyro (or the platform attitude for the "
                       "tilt tests) against the aircraft input.")

@@ -8,6 +8,8 @@ untrusted input path checked before any parser: regular file, size), ``matparse`
 bounded child process that parses .mat/HDF5 runs), ``spectrum`` (PSD and statistics),
 ``scenario`` (the synthetic maritime superslide generator), ``output`` (a command's result set,
 written whole or not at all: JSON/text/figure writers, signal deferral), ``rrd`` (a headless
-.rrd file in that set) and ``rerun_log`` (what goes into a recording). Imports only ``cwa``
-(and ``bench.DATA_DIR``).
+.rrd file in that set), ``rerun_log`` (what goes into a recording), ``provenance`` (what
+produced a result: version, commit, time, command line, input hashes, motion sets, platform)
+and ``htmlpage`` (the style, tables and inline figures of the HTML reports). Imports only
+``cwa`` (and ``bench.DATA_DIR``).
 """

@@ -3,8 +3,9 @@
 ``bench.records.matfile`` starts the child; this module is what the child imports, so it
 imports nothing but numpy at load time (scipy.io and h5py on use) and starts fast. It turns a
 file into flattened numeric vectors ``name -> (array, unit)``: each signal is a vector
-variable, at top level or inside a struct/group; a unit comes from a string variable
-``<name>_unit``, a ``units`` struct or an HDF5 attribute ``unit``.
+variable, at top level or inside a struct/group, or one column of a matrix variable named by
+its MATLAB index (``data(:,2)``); a unit comes from a string variable ``<name>_unit``, a
+``units`` struct or an HDF5 attribute ``unit``.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
+
+MAX_MATRIX_COLUMNS = 64  # a 2-D variable with at most this many columns is a signal matrix
 
 
 def _unit_string(v) -> str | None:
@@ -57,7 +60,18 @@ def _flatten(tree: Mapping, prefix: str = "") -> dict[str, tuple[object, str | N
         arr = np.asarray(arr)
         if arr.dtype.kind in "USO":
             continue
-        out[prefix + key] = (arr.squeeze() if arr.ndim > 1 else arr, attr_unit or unit_of(key))
+        unit = attr_unit or unit_of(key)
+        out[prefix + key] = (arr.squeeze() if arr.ndim > 1 else arr, unit)
+        sq = arr.squeeze()
+        if sq.ndim == 2 and min(sq.shape) <= MAX_MATRIX_COLUMNS:
+            # a matrix of signals (N x 7 is common): each column (or row, for 7 x N) by its
+            # MATLAB index, e.g. 'data(:,2)', for the column map
+            if sq.shape[0] >= sq.shape[1]:
+                for k in range(sq.shape[1]):
+                    out[f"{prefix}{key}(:,{k + 1})"] = (sq[:, k], unit)
+            else:
+                for k in range(sq.shape[0]):
+                    out[f"{prefix}{key}({k + 1},:)"] = (sq[k], unit)
     for k in list(out):
         leaf = k.rsplit(".", 1)[-1]
         leaf_count[leaf] = leaf_count.get(leaf, 0) + 1

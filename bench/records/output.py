@@ -357,7 +357,11 @@ def _plain(obj):
 
 
 def json_text(obj) -> str:
-    return json.dumps(_plain(obj), indent=2, sort_keys=False) + "\n"
+    """JSON text; a top-level object written during a command gets its ``provenance`` key
+    (``bench.records.provenance``)."""
+    from bench.records.provenance import stamped
+
+    return json.dumps(_plain(stamped(obj)), indent=2, sort_keys=False) + "\n"
 
 
 def write_json(path: str | Path, obj) -> Path:
@@ -371,6 +375,7 @@ def atomic_write_bytes_from(path: str | Path, writer) -> Path:
     path = Path(path)
     with staged_file(path) as tmp:
         writer(Path(tmp))
+        os.chmod(tmp, FILE_MODE)  # the writer may have made the file anew (0600 or umask)
     return path
 
 

@@ -20,6 +20,7 @@ import errno
 import os
 import subprocess
 import sys
+import tempfile
 import uuid
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -78,12 +79,41 @@ def verify_rrd(path: str | Path, *, timeout: float = 120.0) -> str:
     return (proc.stdout + proc.stderr).strip()
 
 
-def spawn_viewer(path: str | Path) -> subprocess.Popen:
-    """Open a finished ``.rrd`` in a detached Rerun viewer (analytics off). Only on request."""
-    return subprocess.Popen(
-        [*rerun_cli(), str(path)], env=analytics_off_env(), start_new_session=True,
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )
+def viewer_problem() -> str | None:
+    """Why no viewer window can open here (None: a display seems available). On Linux a GUI
+    needs ``DISPLAY`` (X11) or ``WAYLAND_DISPLAY``; without either the viewer would exit at
+    once and silently."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                 or os.environ.get("WAYLAND_DISPLAY")):
+        return "no display on this machine (neither DISPLAY nor WAYLAND_DISPLAY is set)"
+    return None
+
+
+def spawn_viewer(path: str | Path, check_s: float | None = None):
+    """Open a finished ``.rrd`` in a detached Rerun viewer (analytics off). Only on request.
+
+    Without ``check_s`` returns the ``Popen``. With it, waits that long and returns None if
+    the viewer is still running (or ended cleanly), else why it stopped (its exit code and
+    the last line it wrote).
+    """
+    if check_s is None:
+        return subprocess.Popen(
+            [*rerun_cli(), str(path)], env=analytics_off_env(), start_new_session=True,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        )
+    with tempfile.TemporaryFile() as err:
+        proc = subprocess.Popen([*rerun_cli(), str(path)], env=analytics_off_env(),
+                                start_new_session=True, stdout=subprocess.DEVNULL, stderr=err)
+        try:
+            code = proc.wait(timeout=check_s)
+        except subprocess.TimeoutExpired:
+            return None
+        if code == 0:
+            return None
+        err.seek(0)
+        lines = [ln for ln in err.read().decode("utf-8", "replace").splitlines() if ln.strip()]
+        return f"the viewer exited with code {code}" + (f" ({lines[-1].strip()})" if lines
+                                                        else "")
 
 
 _RRD_MAGIC, _RRD_FOOTER = b"RRF2", b"RRF2FOOT"  # rerun-sdk 0.41's file format
@@ -118,10 +148,11 @@ def _write_error(tmp: Path, path: Path, e: Exception) -> Exception:
 @contextlib.contextmanager
 def recording(
     path: str | Path,
-    app_id: str = "hexbench",
+    app_id: str | None = None,
     *,
     view: bool = False,
     recording_id: str | uuid.UUID | None = None,
+    name: str | None = None,
 ) -> Iterator[rr.RecordingStream]:
     """Open a headless recording that becomes ``path`` only if the ``with`` block succeeds.
 
@@ -136,16 +167,24 @@ def recording(
 
     The stream is a fresh, non-global ``RecordingStream`` (own random recording id unless
     ``recording_id`` is given), so concurrent recordings in one process do not mix.
+
+    ``app_id`` defaults to the command's (``hexbench-run``, ``hexbench-omct``, ...) and
+    ``name`` (the recording's name in the viewer) to the command and the file name; the
+    command's provenance goes in as a recording property and a text document at
+    ``provenance`` (``bench.records.provenance``).
     """
+    from bench.records import provenance
     path = Path(path)
     rs = active_result_set()
     with staged_file(path) as tmp:
         with signals_deferred():
             rec = rr.RecordingStream(
-                app_id, recording_id=recording_id if recording_id is not None else uuid.uuid4()
+                app_id or provenance.app_id(),
+                recording_id=recording_id if recording_id is not None else uuid.uuid4(),
             )
         try:
             rec.set_sinks(rr.FileSink(str(tmp)))
+            provenance.log_to_recording(rec, name or _default_name(path))
             yield rec
             try:
                 rec.flush()
@@ -164,3 +203,11 @@ def recording(
             rs.after_commit(lambda: spawn_viewer(path))
         else:
             spawn_viewer(path)
+
+
+def _default_name(path: Path) -> str:
+    from bench.records import provenance
+
+    cur = provenance.current()
+    cmd = cur["command"] if cur else ""
+    return f"hexbench {cmd} {path.parent.name}/{path.name}".replace("  ", " ")

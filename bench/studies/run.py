@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import cwa
-from bench.records.flightdata import FlightData, resample
+from bench.records.flightdata import FlightData, fade_in_from_trim, resample, trim_offsets
 from bench.records.output import axis_columns
 from bench.safety.usage import EnvelopeStream
 from bench.studies.agreement import CompareStream
@@ -53,6 +53,7 @@ class RunResult:
     geom: object
     summary: dict
     perceived: dict  # {"aircraft": Perceived, "measured": Perceived, "predicted": Perceived}
+    events: tuple = ()  # every safety-shell event (ShellEvent), in time order
     kept_every: int = 1
 
 
@@ -66,41 +67,60 @@ def _rate_ok(fd: FlightData) -> FlightData:
 
 
 def bench_run(fd: FlightData, ms: MotionSet, *, tilt: str = "exact", shell: bool = True,
-              chunk_s: float | None = None, max_kept_samples: int | None = None,
-              progress=None) -> RunResult:
+              progress=None, fade_in_s: float | None = None, platform=None,
+              chunk_s: float | None = None, max_kept_samples: int | None = None
+              ) -> RunResult:
     """``shell`` (default): the safety shell (bench/safety) protects the CWA input (front
     end) and the leg commands (back end); its interventions are counted in
     ``limit_events``. ``shell=False`` sends the CWA's poses straight to the legs (OMCT-style
     small-amplitude analysis: no front-end low-pass lag; a pose out of reach is refused).
-    ``chunk_s``, ``max_kept_samples``: module docstring (default runtime.toml [long_run]);
-    ``progress(samples_done, samples_total, label)`` after each part."""
+
+    ``platform``: the motion platform (default: the default platform, AVES).
+    ``fade_in_s``: fade the record in from trim over that many seconds first
+    (``fade_in_from_trim``); ``summary["start"]`` says whether the record starts at trim.
+    ``summary["vmpe_flags"]`` lists what makes the VMPE not the CWA's alone (shell
+    interventions, limits exceeded, a start off trim). ``progress(done, total, label)``:
+    physics steps, after each part. ``chunk_s``, ``max_kept_samples``: module docstring
+    (default runtime.toml [long_run])."""
+    from bench.platform.definition import resolve
     from bench.records.inputfile import runtime_limits
 
     cfg = runtime_limits()["long_run"]
+    offsets = trim_offsets(fd)
+    if fade_in_s:
+        fd = fade_in_from_trim(fd, fade_in_s)
     fd = _rate_ok(fd)
-    rs = _RunStream(fd, ms, tilt=tilt, shell=shell,
+    rs = _RunStream(fd, ms, resolve(platform), tilt=tilt, shell=shell,
                     chunk_s=float(chunk_s or cfg["chunk_s"]),
                     max_kept=int(max_kept_samples or cfg["max_kept_samples"]),
                     margin=int(cfg["spline_margin"]))
-    return rs.run(progress)
+    r = rs.run(progress)
+    r.summary["start"] = {"at_trim": not offsets or bool(fade_in_s), "fade_in_s": fade_in_s,
+                          "off_trim_axes": offsets,
+                          "definition": "first sample against trim (f = (0, 0, -g), "
+                                        "omega = 0), beyond the Table 2.1 perception "
+                                        "threshold"}
+    r.summary["vmpe_flags"] = vmpe_flags(r.summary)
+    return r
 
 
 class _RunStream:
     """The chunked pipeline of one bench run (module docstring)."""
 
-    def __init__(self, fd, ms, *, tilt, shell, chunk_s, max_kept, margin):
-        from bench.physics.drive import LegDriveStream, PoseResampler, default_model
-        from bench.physics.geometry import default_geometry
+    def __init__(self, fd, ms, geom, *, tilt, shell, chunk_s, max_kept, margin):
+        from bench.physics.drive import LegDriveStream, PoseResampler
+        from bench.physics.model import model_for
         from cwa.vmpe import VMPEStream
 
         self.fd, self.ms, self.shell, self.tilt = fd, ms, shell, tilt
-        self.geom = default_geometry()
+        self.geom = geom
         self.dt = dt = fd.dt
         self.N = len(fd.t)
         self.n_chunk = max(2, int(round(chunk_s / dt)))
         self.every = max(1, math.ceil(self.N / max_kept))
-        m = default_model()
+        m = model_for(geom)
         self.dt_phys = m.opt.timestep
+        self.K = int(math.floor(fd.duration / self.dt_phys + 1e-3)) + 1  # physics steps
         self.cw = cwa.ChunkedCWA(dt, ms, tilt=tilt)
         self.resampler = PoseResampler(dt, self.dt_phys, margin)
         self.drive = LegDriveStream(dt, geom=self.geom, model=m,
@@ -156,7 +176,9 @@ class _RunStream:
                 pc = pose
             self._consume(self.drive.push(L, pc, final))
             if progress is not None:
-                progress(b, N, "run")
+                k = self.drive.steps_done
+                progress(k, self.K, f"{k * self.dt_phys:.0f} of "
+                                    f"{self.K * self.dt_phys:.0f} s simulated")
         return self._result()
 
     def _check_reach_first(self) -> None:
@@ -219,7 +241,7 @@ class _RunStream:
         env = self.env.result(envelope)
         events = list(self.fe.events() if self.fe else ()) + list(
             self.be.events() if self.be else ())
-        shell_doc = _shell_summary(self.shell, events, dt)
+        shell_doc = _shell_summary(self.shell, events, dt, geom)
         env["limit_events_by_kind"].update(
             {f"shell_{k}": v for k, v in shell_doc["events_by_kind"].items()})
         env["limit_events"] = int(sum(env["limit_events_by_kind"].values()))
@@ -229,8 +251,11 @@ class _RunStream:
                                     "of the first signal behind the second (cross-correlation "
                                     "peak within +-0.5 s)")
         v_meas, v_pred = self.vmpe.result()
+        from bench.physics.model import model_ref
+
         summary = {
-            "motion_set": self.ms.name, "input": fd.source, "samples": int(self.N),
+            "motion_set": self.ms.name, "platform": {**geom.ref(), "model": model_ref(geom)},
+            "input": fd.source, "samples": int(self.N),
             "rate_hz": fd.rate_hz, "duration_s": fd.duration,
             "vmpe": {"measured": v_meas.to_dict(), "predicted": v_pred.to_dict()},
             "vmpe_norm": float(v_meas.VMPE_norm),
@@ -260,7 +285,8 @@ class _RunStream:
         perceived = {k: Perceived(f=v[:, :3], omega=v[:, 3:], dt=dt, hold="foh",
                                   thresholds=False)
                      for k, v in (("aircraft", pa), ("measured", pm), ("predicted", pp))}
-        return RunResult(fd_kept, self.ms, res, bench, geom, summary, perceived, self.every)
+        return RunResult(fd_kept, self.ms, res, bench, geom, summary, perceived,
+                         tuple(sorted(events, key=lambda e: e.t)), self.every)
 
 
 _CWA_SERIES = ("t", "S_I", "S_I_dot", "S_I_ddot", "beta_S", "beta_S_dot", "beta_S_ddot",
@@ -281,14 +307,40 @@ def _concat(parts, envelope=None):
     return dataclasses.replace(parts[-1], envelope=envelope or parts[-1].envelope, **out)
 
 
-def _shell_summary(enabled: bool, events, dt: float) -> dict:
+def vmpe_flags(summary: dict) -> list[str]:
+    """Why a run's VMPE is not the motion set's alone: the shell changed the motion, a limit
+    was exceeded, or the record starts off trim (empty: none of these)."""
+    flags = []
+    sh = summary["shell"]["events_by_kind"]
+    n_shell = sum(sh.values())
+    if n_shell:
+        flags.append(f"safety shell intervened {n_shell} times ("
+                     + ", ".join(f"{k} {v}" for k, v in sh.items() if v)
+                     + "): the measured cues are those of the protected motion")
+    env = summary["envelope"]
+    by = env["limit_events_by_kind"]
+    over = {k: v for k, v in by.items() if v and not k.startswith("shell_")}
+    if over:
+        flags.append("limits exceeded: " + ", ".join(f"{k} {v} interval(s)"
+                                                     for k, v in over.items()))
+    if env["max_dof_fraction"] > 1.0 and "dof_limit" not in over:
+        flags.append(f"the CWA's demand reaches {env['max_dof_fraction']:.3f} of a single-DoF "
+                     "limit (command acceleration included)")
+    st = summary["start"]
+    if st["off_trim_axes"] and not st["fade_in_s"]:
+        flags.append("record does not start at trim (" + ", ".join(st["off_trim_axes"])
+                     + "): a step at t = 0")
+    return flags
+
+
+def _shell_summary(enabled: bool, events, dt: float, geom=None) -> dict:
     """run.json's "shell": on/off, its events (counted in limit_events) and its costs."""
     import math as _m
 
     from bench.safety.front_end import lowpass_response
     from bench.safety.shell import count_by_kind, load_params
 
-    p = load_params()
+    p = load_params(geom)
     H = lowpass_response(15.8, dt, p)
     return {"enabled": enabled, "events_by_kind": count_by_kind(events),
             "events": [e.to_dict() for e in events[:100]], "events_listed": min(len(events), 100),
