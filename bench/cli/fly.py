@@ -102,4 +102,4 @@ def cmd_fly(
 
 
 def register(app: typer.Typer) -> None:
-    app.command("fly", cls=OneLineCommand)(handles_input_errors(cmd_fly))
+    app.command("fly", cls=OneLineCommand)(handles_input_errors(cmd_fly, out_is_file=True))
