@@ -116,6 +116,16 @@ def spawn_viewer(path: str | Path, check_s: float | None = None):
                                                         else "")
 
 
+def spawn_live_viewer(port: int) -> tuple[subprocess.Popen, str]:
+    """Start a Rerun viewer that listens for a live stream on 127.0.0.1:``port`` (analytics
+    off); returns the process and the gRPC URL to stream to. Only on request (``--view``)."""
+    proc = subprocess.Popen(
+        [*rerun_cli(), "--port", str(int(port))], env=analytics_off_env(),
+        start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    return proc, f"rerun+http://127.0.0.1:{int(port)}/proxy"
+
+
 _RRD_MAGIC, _RRD_FOOTER = b"RRF2", b"RRF2FOOT"  # rerun-sdk 0.41's file format
 
 
@@ -153,6 +163,7 @@ def recording(
     view: bool = False,
     recording_id: str | uuid.UUID | None = None,
     name: str | None = None,
+    stream_url: str | None = None,
 ) -> Iterator[rr.RecordingStream]:
     """Open a headless recording that becomes ``path`` only if the ``with`` block succeeds.
 
@@ -167,6 +178,8 @@ def recording(
 
     The stream is a fresh, non-global ``RecordingStream`` (own random recording id unless
     ``recording_id`` is given), so concurrent recordings in one process do not mix.
+    ``stream_url`` (a ``rerun+http://...`` gRPC URL): also stream live to that viewer or
+    server (``hexbench live --view/--connect``); the file is written either way.
 
     ``app_id`` defaults to the command's (``hexbench-run``, ``hexbench-omct``, ...) and
     ``name`` (the recording's name in the viewer) to the command and the file name; the
@@ -183,7 +196,8 @@ def recording(
                 recording_id=recording_id if recording_id is not None else uuid.uuid4(),
             )
         try:
-            rec.set_sinks(rr.FileSink(str(tmp)))
+            sinks = [rr.FileSink(str(tmp))] + ([rr.GrpcSink(stream_url)] if stream_url else [])
+            rec.set_sinks(*sinks)
             provenance.log_to_recording(rec, name or _default_name(path))
             yield rec
             try:

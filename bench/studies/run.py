@@ -30,7 +30,7 @@ from bench.records.flightdata import FlightData, fade_in_from_trim, resample, tr
 from bench.records.output import axis_columns
 from bench.safety.usage import EnvelopeStream
 from bench.studies.agreement import CompareStream
-from cwa.errors import RunFailure
+from cwa.errors import InputError, RunFailure
 from cwa.frames import G0
 from cwa.motion_set import MotionSet
 
@@ -68,8 +68,8 @@ def _rate_ok(fd: FlightData) -> FlightData:
 
 def bench_run(fd: FlightData, ms: MotionSet, *, tilt: str = "exact", shell: bool = True,
               progress=None, fade_in_s: float | None = None, platform=None,
-              chunk_s: float | None = None, max_kept_samples: int | None = None
-              ) -> RunResult:
+              live_engage_s: float | None = None, chunk_s: float | None = None,
+              max_kept_samples: int | None = None) -> RunResult:
     """``shell`` (default): the safety shell (bench/safety) protects the CWA input (front
     end) and the leg commands (back end); its interventions are counted in
     ``limit_events``. ``shell=False`` sends the CWA's poses straight to the legs (OMCT-style
@@ -81,10 +81,19 @@ def bench_run(fd: FlightData, ms: MotionSet, *, tilt: str = "exact", shell: bool
     ``summary["vmpe_flags"]`` lists what makes the VMPE not the CWA's alone (shell
     interventions, limits exceeded, a start off trim). ``progress(done, total, label)``:
     physics steps, after each part. ``chunk_s``, ``max_kept_samples``: module docstring
-    (default runtime.toml [long_run])."""
+    (default runtime.toml [long_run]).
+
+    ``live_engage_s``: run the record through the live system's causal path instead
+    (``hexbench live``, bench/live): the CWA's poses faded in from neutral over that many
+    seconds (the engage), resampled with the piecewise cubic Hermite through the CWA's own
+    rates, the servo's velocity feed-forward from the backward difference. A live session's
+    ``live_input.csv`` run this way reproduces its commanded poses and leg commands."""
     from bench.platform.definition import resolve
     from bench.records.inputfile import runtime_limits
 
+    if live_engage_s is not None and not shell:
+        raise InputError("the live system's path (--live-path) includes the safety shell; it "
+                         "cannot be combined with --no-shell")
     cfg = runtime_limits()["long_run"]
     offsets = trim_offsets(fd)
     if fade_in_s:
@@ -93,8 +102,12 @@ def bench_run(fd: FlightData, ms: MotionSet, *, tilt: str = "exact", shell: bool
     rs = _RunStream(fd, ms, resolve(platform), tilt=tilt, shell=shell,
                     chunk_s=float(chunk_s or cfg["chunk_s"]),
                     max_kept=int(max_kept_samples or cfg["max_kept_samples"]),
-                    margin=int(cfg["spline_margin"]))
+                    margin=int(cfg["spline_margin"]), live_engage_s=live_engage_s)
     r = rs.run(progress)
+    if live_engage_s is not None:
+        r.summary["live_path"] = {"engage_s": float(live_engage_s),
+                                  "interpolation": "hermite",
+                                  "velocity_feedforward": "backward"}
     r.summary["start"] = {"at_trim": not offsets or bool(fade_in_s), "fade_in_s": fade_in_s,
                           "off_trim_axes": offsets,
                           "definition": "first sample against trim (f = (0, 0, -g), "
@@ -107,8 +120,9 @@ def bench_run(fd: FlightData, ms: MotionSet, *, tilt: str = "exact", shell: bool
 class _RunStream:
     """The chunked pipeline of one bench run (module docstring)."""
 
-    def __init__(self, fd, ms, geom, *, tilt, shell, chunk_s, max_kept, margin):
-        from bench.physics.drive import LegDriveStream, PoseResampler
+    def __init__(self, fd, ms, geom, *, tilt, shell, chunk_s, max_kept, margin,
+                 live_engage_s=None):
+        from bench.physics.drive import HermiteResampler, LegDriveStream, PoseResampler
         from bench.physics.model import model_for
         from cwa.vmpe import VMPEStream
 
@@ -122,9 +136,13 @@ class _RunStream:
         self.dt_phys = m.opt.timestep
         self.K = int(math.floor(fd.duration / self.dt_phys + 1e-3)) + 1  # physics steps
         self.cw = cwa.ChunkedCWA(dt, ms, tilt=tilt)
-        self.resampler = PoseResampler(dt, self.dt_phys, margin)
+        self.resampler = PoseResampler(dt, self.dt_phys, margin)  # (and the knots' M)
+        self.live_engage_s = live_engage_s
+        self.hermite = HermiteResampler(dt, self.dt_phys) if live_engage_s is not None else None
         self.drive = LegDriveStream(dt, geom=self.geom, model=m,
-                                    segment_steps=int(round(chunk_s / self.dt_phys)))
+                                    segment_steps=int(round(chunk_s / self.dt_phys)),
+                                    velocity_ff="central" if live_engage_s is None
+                                    else "backward")
         self.fe = self.be = None
         if shell:
             from bench.safety.back_end import BackEndStream
@@ -163,6 +181,8 @@ class _RunStream:
             self.pending.append(res)
             k0, pose, M, _ = self.resampler.push(res.pose, final)
             self.env.push_knots(M)
+            if self.hermite is not None:  # the live system's causal path
+                k0, pose = self.hermite.push(*self._engaged(res), final)
             tp = self.dt_phys * np.arange(k0, k0 + len(pose))
             if self.be is not None:
                 L = np.empty((len(pose), 6))
@@ -180,6 +200,15 @@ class _RunStream:
                 progress(k, self.K, f"{k * self.dt_phys:.0f} of "
                                     f"{self.K * self.dt_phys:.0f} s simulated")
         return self._result()
+
+    def _engaged(self, res):
+        """The CWA's poses and rates faded in from neutral (``drive.engaged``, per sample)."""
+        from bench.physics.drive import engage_gain
+
+        wg = np.array([engage_gain(float(tk), self.live_engage_s) for tk in res.t]
+                      ).reshape(-1, 2)
+        vel = np.concatenate([res.S_I_dot, res.beta_S_dot], axis=-1)
+        return wg[:, :1] * res.pose, wg[:, :1] * vel + wg[:, 1:] * res.pose
 
     def _check_reach_first(self) -> None:
         from bench.physics.kinematics import leg_lengths
