@@ -28,8 +28,12 @@ Choices (the thesis leaves them open):
 * Units: SI inside; RMSE_omega and VMPE_omega are in rad/s, with ``*_deg_s`` companions
   (the thesis' figures show deg/s). The normalised values are ratios of like quantities and
   do not depend on the unit, nor does VMPE_norm, which averages two such ratios.
-* An axis on which the aircraft is perceived exactly as the no-motion simulator
-  (RMSE_NO,i = 0) has no defined normalised RMSE: it is NaN (and null in JSON).
+* A motionless axis -- one on which the aircraft is perceived exactly as the no-motion
+  simulator (RMSE_NO,i = 0: a record at trim, f_y = 0 throughout a single-axis test) -- is a
+  valid case with no defined normalised RMSE: it is NaN (null in JSON, with the reason in
+  ``to_dict()["undefined"]``). If every axis of one kind is motionless, eq. 4.5 (or 4.6) is
+  undefined too and eq. 4.7 is the other kind's normalised VMPE alone; if both are, VMPE_norm
+  is undefined. (The thesis' records always move; it does not treat this case.)
 * Perception thresholds (Table 2.1) are off by default; ``thresholds=True`` applies them to
   aircraft, simulator and baseline alike (see ``cwa.perception``).
 * Signals are compared from the first sample (no transient is skipped; records start at
@@ -49,6 +53,7 @@ from .frames import G0
 from .perception import (
     F_AXES,
     OMEGA_AXES,
+    ChannelState,
     Thresholds,
     as_signal,
     channels,
@@ -129,7 +134,31 @@ class VMPE:
             "dominant_axes": {"f": list(self.axes_f), "omega": list(self.axes_omega)},
             "perceived": self.perceived,
             "thresholds": self.thresholds,
+            "undefined": self.undefined(),
         }
+
+    def undefined(self) -> dict[str, str]:
+        """Every value that is null (NaN) because an axis is motionless, with the reason."""
+        why_axis = ("motionless axis: the aircraft is perceived exactly as at rest, so the "
+                    "no-motion baseline RMSE is 0 and the normalised RMSE (eq. {eq}) is "
+                    "undefined")
+        out = {}
+        for name, names, base, eq in (("rmse_norm_f", F_AXES, self.rmse_no_f, "4.3"),
+                                      ("rmse_norm_omega", OMEGA_AXES, self.rmse_no_omega,
+                                       "4.4")):
+            for i, n in enumerate(names):
+                if not base[i] > 0:
+                    out[f"{name}.{n}"] = why_axis.format(eq=eq)
+        kinds = (("VMPE_norm_f", self.VMPE_no_f, "4.5", "specific-force"),
+                 ("VMPE_norm_omega", self.VMPE_no_omega, "4.6", "angular-rate"))
+        for name, base, eq, kind in kinds:
+            if not base > 0:
+                out[name] = (f"every dominant {kind} axis is motionless (no-motion baseline 0): "
+                             f"eq. {eq} is undefined and eq. 4.7 uses the other kind alone")
+        if not (self.VMPE_no_f > 0 or self.VMPE_no_omega > 0):
+            out["VMPE_norm"] = ("the aircraft is perceived as at rest on every dominant axis: "
+                                "no normalised VMPE is defined (eq. 4.7)")
+        return out
 
 
 def _axis_index(names: Sequence[str], allowed: Sequence[str], what: str) -> np.ndarray:
@@ -194,6 +223,12 @@ def vmpe(f_A, omega_A, f_S, omega_S, dt: float, *, perceived: bool = True,
     no_f = np.broadcast_to(np.array([0.0, 0.0, -g]), (N, 3))
     _, ss_no = run_channels(ch, no_f, np.zeros((N, 3)), store=False, ref=pA)
     _, ss = run_channels(ch, f_S, omega_S, store=False, ref=pA, names=("f_S", "omega_S"))
+    return _from_sums(ss, ss_no, N, i_f, i_w, axes_f, axes_omega, perceived, thresholds)
+
+
+def _from_sums(ss, ss_no, N, i_f, i_w, axes_f, axes_omega, perceived, thresholds) -> VMPE:
+    """Eqs 2.23-2.26 and 4.3-4.7 from the squared-error sums of the simulator records ``ss``
+    (..., 6) and the no-motion baseline ``ss_no`` (6,) over N samples."""
     ss_f, ss_w, ss_no_f, ss_no_w = ss[..., :3], ss[..., 3:], ss_no[:3], ss_no[3:]
 
     rmse_f, rmse_w = np.sqrt(ss_f / N), np.sqrt(ss_w / N)  # eqs 2.23, 2.24
@@ -210,9 +245,71 @@ def vmpe(f_A, omega_A, f_S, omega_S, dt: float, *, perceived: bool = True,
     return VMPE(rmse_f=rmse_f, rmse_omega=rmse_w, rmse_no_f=rmse_no_f, rmse_no_omega=rmse_no_w,
                 rmse_norm_f=nf, rmse_norm_omega=nw, VMPE_f=V_f, VMPE_omega=V_w,
                 VMPE_no_f=V_no_f, VMPE_no_omega=V_no_w, VMPE_norm_f=np.asarray(Vn_f),
-                VMPE_norm_omega=np.asarray(Vn_w), VMPE_norm=np.asarray((Vn_f + Vn_w) / 2),
+                VMPE_norm_omega=np.asarray(Vn_w), VMPE_norm=np.asarray(_eq_4_7(Vn_f, Vn_w)),
                 axes_f=tuple(axes_f), axes_omega=tuple(axes_omega), perceived=perceived,
                 thresholds=not (thresholds is False or thresholds is None))
+
+
+class VMPEStream:
+    """:func:`vmpe` of simulator records against an aircraft record that arrive in chunks, in
+    bounded memory: the perception filters' states and the squared-error sums are carried
+    from chunk to chunk (bit-equal to :func:`vmpe` over the whole records, tested). No head
+    transfer (``R_A``/``R_S``) and no thresholds.
+
+    ``push(f_A, omega_A, sims, keep)`` takes the next (n, 3) aircraft samples and, for each
+    of the ``n_sim`` simulator records, its (f_S, omega_S) samples; with ``keep`` it returns
+    the perceived signals ((n, 6) aircraft, then one per record: otoliths x, y, z, canals
+    p, q, r), else None. :meth:`result` gives one :class:`VMPE` per simulator record.
+    """
+
+    def __init__(self, dt: float, n_sim: int, *, perceived: bool = True, hold: str = "foh",
+                 axes_f: Sequence[str] = F_AXES, axes_omega: Sequence[str] = OMEGA_AXES,
+                 g: float = G0):
+        if not (math.isfinite(dt) and dt > 0):
+            raise InputError(f"sample time dt must be > 0 s, got {dt!r}")
+        self._i_f = _axis_index(axes_f, F_AXES, "axes_f")
+        self._i_w = _axis_index(axes_omega, OMEGA_AXES, "axes_omega")
+        self._axes = (tuple(axes_f), tuple(axes_omega))
+        self._ch = channels(dt, perceived=perceived, hold=hold, g=g)
+        self._perceived, self._g = perceived, float(g)
+        self._air, self._no = ChannelState.new(), ChannelState.new()
+        self._sims = [ChannelState.new() for _ in range(n_sim)]
+        self.samples = 0
+
+    def push(self, f_A, omega_A, sims, keep: bool = False):
+        f_A, omega_A = as_signal("f_A", f_A), as_signal("omega_A", omega_A)
+        n = f_A.shape[0]
+        if len(sims) != len(self._sims):
+            raise InputError(f"VMPEStream: {len(sims)} simulator records, expected "
+                             f"{len(self._sims)}")
+        ch = self._ch
+        pA, _ = run_channels(ch, f_A, omega_A, names=("f_A", "omega_A"), state=self._air)
+        no_f = np.broadcast_to(np.array([0.0, 0.0, -self._g]), (n, 3))
+        run_channels(ch, no_f, np.zeros((n, 3)), store=False, ref=pA, state=self._no)
+        kept = [pA] if keep else None
+        for (f_S, omega_S), st in zip(sims, self._sims, strict=True):
+            f_S, omega_S = as_signal("f_S", f_S), as_signal("omega_S", omega_S)
+            if f_S.shape != (n, 3) or omega_S.shape != (n, 3):
+                raise InputError(f"VMPEStream: simulator chunk {f_S.shape}/{omega_S.shape}, "
+                                 f"aircraft chunk ({n}, 3)")
+            y, _ = run_channels(ch, f_S, omega_S, store=keep, ref=pA,
+                                names=("f_S", "omega_S"), state=st)
+            if keep:
+                kept.append(y)
+        self.samples += n
+        return kept
+
+    def result(self) -> list[VMPE]:
+        if self.samples == 0:
+            raise InputError("VMPEStream: no samples")
+        return [_from_sums(st.acc[0], self._no.acc[0], self.samples, self._i_f, self._i_w,
+                           *self._axes, self._perceived, False) for st in self._sims]
+
+
+def _eq_4_7(Vn_f, Vn_w):
+    """Eq. 4.7; a kind whose every axis is motionless (NaN, module docstring) is left out."""
+    Vn_f, Vn_w = np.asarray(Vn_f, float), np.asarray(Vn_w, float)
+    return np.where(np.isnan(Vn_f), Vn_w, np.where(np.isnan(Vn_w), Vn_f, (Vn_f + Vn_w) / 2))
 
 
 def vmpe_of_run(f_AA, omega_AA, dt: float, result, **kw) -> VMPE:

@@ -277,7 +277,7 @@ def test_scheduler_gone_is_one_line_exit_1_and_nothing_written(cluster, short_re
             p.wait()
     errors = [x for x in (err or "").splitlines() if x.strip()]
     assert p.returncode == 1, err
-    assert errors and errors[-1].startswith("hexbench: error: lost the connection to the Dask "
-                                            "scheduler"), err
+    assert errors and errors[-1].startswith(
+        "hexbench: run failed: lost the connection to the Dask scheduler"), err
     assert "Traceback" not in err
     assert not out.exists()

@@ -11,11 +11,13 @@ import importlib
 from typing import Annotated
 
 import typer
-from typer.core import TyperGroup
+
+from bench.cli.common import OneLineErrors
 
 
-class _Hexbench(TyperGroup):
-    """The root command group; keeps the arguments as given, for the provenance record."""
+class _Hexbench(OneLineErrors):
+    """The root command group: errors one line (``OneLineErrors``); keeps the arguments as
+    given, for the provenance record."""
 
     def parse_args(self, ctx, args):
         ctx.meta["hexbench_argv"] = list(args)

@@ -13,7 +13,7 @@ from typing import Annotated
 
 import typer
 
-from bench.cli.common import PlatformOpt, QuietOpt, fail, handles_input_errors, platform_of
+from bench.cli.common import PlatformOpt, QuietOpt, handles_input_errors, platform_of
 
 
 def register(app: typer.Typer) -> None:
@@ -34,18 +34,15 @@ def register(app: typer.Typer) -> None:
         import math
 
         from bench.cli.progress import Progress
-        from bench.physics.drive import BenchDivergence
         from bench.physics.model import model_ref
         from bench.physics.response import bench_response
         from bench.records.output import write_json
 
         plat = platform_of(platform)
-        try:
-            with Progress("bench response (72 runs in one batch)", units="physics steps",
-                          quiet=quiet) as bar:
-                res = bench_response(progress=bar, geom=plat)
-        except BenchDivergence as e:
-            fail(f"bench diverged: {e}")
+        # a BenchDivergence is a RunFailure: one line, exit 1 (bench.cli.common)
+        with Progress("bench response (72 runs in one batch)", units="physics steps",
+                      quiet=quiet) as bar:
+            res = bench_response(progress=bar, geom=plat)
         doc = {"description": "hexapod bench transfer, CWA bypassed (first-harmonic Fourier "
                               "ratio, whole periods after the start-up transient)",
                "platform": plat.ref(), "model": model_ref(plat),

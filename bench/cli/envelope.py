@@ -46,8 +46,11 @@ def cmd_envelope(
     from bench.records.readers import read_flight_data
     from bench.studies.envelope import DOFS, KINDS, envelope_figure, envelopes
     from bench.studies.problem import FLIGHT_DATA
+    from cwa.errors import InputError
 
     sets = [load_set(s.strip()) for s in motion_set.split(",") if s.strip()]
+    if not sets:
+        raise InputError(f"--motion-set: no motion set given in {motion_set!r}")
     records = [read_flight_data(p, columns) for p in (inputs or FLIGHT_DATA)]
     geom = platform_of(platform)
     with open_executor(scheduler) as ex:

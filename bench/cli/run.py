@@ -68,7 +68,7 @@ def cmd_run(
     counted in the limit events. Exit code 1 if the physics diverged.
     """
     from bench.cli.progress import Progress
-    from bench.records.csvfile import csv_text
+    from bench.records.csvfile import write_columns_csv
     from bench.records.flightdata import trim_offsets, trim_warning
     from bench.records.matfile import write_mat
     from bench.records.output import atomic_write_text, json_text
@@ -102,22 +102,23 @@ def cmd_run(
     texts = {out / "run.json": json_text(r.summary)}
     texts[out / "run.html"] = run_page(r, "run.rrd")
     series = run_timeseries(r) if kinds else None
-    if "csv" in kinds:
-        texts[out / "run.csv"] = csv_text(series)
+    written = [out / "run.json", out / "run.html", out / "run.rrd"]
+    if "csv" in kinds:  # the series kept (every sample up to runtime.toml's limit)
+        note = () if r.kept_every == 1 else (
+            f"every {r.kept_every}th sample of the run; run.json's statistics use all",)
+        written.append(write_columns_csv(out / "run.csv", series, note))
     with recording(out / "run.rrd",
                    name=f"hexbench run {ms.name} on {Path(fd.source).name}") as rec:
         log_run_rrd(rec, r)
     for p, txt in texts.items():
         atomic_write_text(p, txt)
-    written = [out / "run.json", out / "run.html", out / "run.rrd",
-               *[p for p in texts if p.suffix == ".csv"]]
     if "mat" in kinds:
         written.append(write_mat(out / "run.mat", series))
     s = r.summary
     if not quiet:
         typer.echo(f"normalised VMPE (bench measured): {verdict(s['vmpe_norm'])}")
         typer.echo(f"  {where(s)}")
-        typer.echo(f"  CWA prediction alone: {s['vmpe_norm_predicted']:.4f} (no motion = 1)")
+        typer.echo(f"  CWA prediction alone: {_v(s['vmpe_norm_predicted'])} (no motion = 1)")
         for f in s["vmpe_flags"]:
             typer.echo(f"  flag: {f}")
         env = s["envelope"]
@@ -137,6 +138,10 @@ def cmd_run(
         typer.echo(f"wrote {p}")
     if view:
         open_viewer(out / "run.rrd")
+
+
+def _v(x) -> str:
+    return f"{x:.4f}" if x == x else "undefined (motionless record, see run.json)"
 
 
 def _r(x) -> str:

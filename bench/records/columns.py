@@ -153,6 +153,9 @@ def assemble(path: Path, columns: Mapping[str, tuple[np.ndarray, str | None]],
             raise InputError(f"{path}: column {name!r} has unknown unit [{unit}] (allowed: "
                              f"{', '.join(UNITS[s])})")
         arr = np.asarray(arr)
+        if np.iscomplexobj(arr):
+            raise InputError(f"{path}: column {name!r} holds complex numbers (a flight-data "
+                             "signal is real)")
         if arr.ndim != 1:
             raise InputError(f"{path}: column {name!r} is not a vector (shape "
                              f"{tuple(arr.shape)})")
@@ -160,7 +163,8 @@ def assemble(path: Path, columns: Mapping[str, tuple[np.ndarray, str | None]],
             arr = arr.astype(float)
         except (TypeError, ValueError):
             raise InputError(f"{path}: column {name!r} is not numeric") from None
-        data[s] = arr * UNITS[s][unit]
+        with np.errstate(all="ignore"):  # a non-finite result is named by validate()
+            data[s] = arr * UNITS[s][unit]
         units[s] = unit
     n = len(data["t"])
     for s in SIGNALS:

@@ -16,6 +16,7 @@ viewer binaries do run the analytics pipeline; they honour ``CI`` (any value dis
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import subprocess
 import sys
@@ -25,6 +26,8 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import rerun as rr
+
+from bench.records.output import active_result_set, signals_deferred, staged_file
 
 
 def analytics_off_env(base: Mapping[str, str] | None = None) -> dict[str, str]:
@@ -123,6 +126,35 @@ def spawn_live_viewer(port: int) -> tuple[subprocess.Popen, str]:
     return proc, f"rerun+http://127.0.0.1:{int(port)}/proxy"
 
 
+_RRD_MAGIC, _RRD_FOOTER = b"RRF2", b"RRF2FOOT"  # rerun-sdk 0.41's file format
+
+
+def _complete(tmp: Path) -> bool:
+    """The file sink finished the file: it ends with the format's footer. (The SDK logs a
+    failed final write on stderr but raises nothing.) A file of another format is trusted."""
+    with open(tmp, "rb") as fh:
+        head = fh.read(4)
+        if head != _RRD_MAGIC:
+            return head != b""
+        fh.seek(max(0, os.path.getsize(tmp) - 64))
+        return _RRD_FOOTER in fh.read()
+
+
+def _write_error(tmp: Path, path: Path, e: Exception) -> Exception:
+    """A failed recording write as the error the user can act on: ENOSPC when the disk is
+    full, else a RunFailure naming the file."""
+    from cwa.errors import RunFailure
+
+    try:
+        st = os.statvfs(tmp.parent)
+        full = st.f_bavail * st.f_frsize < (1 << 20)
+    except OSError:
+        full = False
+    if full:
+        return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+    return RunFailure(f"{path}: writing the recording failed ({e})")
+
+
 @contextlib.contextmanager
 def recording(
     path: str | Path,
@@ -136,12 +168,13 @@ def recording(
     """Open a headless recording that becomes ``path`` only if the ``with`` block succeeds.
 
     Yields a ``rr.RecordingStream`` whose only sink is a ``rr.FileSink`` on a temporary file
-    beside ``path`` (named ``.<stem>.*.tmp.rrd``, so it is git-ignored even if a crash leaves it
-    behind). On normal exit the stream is flushed and closed and the file is moved into place
-    with ``os.replace`` (atomic on one file system). On an exception the temporary file is
-    deleted, ``path`` is left untouched, and the exception propagates. No viewer is spawned and
-    nothing is sent over the network unless ``view=True``, which opens the finished file in a
-    viewer after it has been moved into place.
+    beside ``path`` (``.<name>.*.tmp.rrd``, git-ignored even if a crash leaves it behind). On
+    normal exit the stream is flushed and closed and the file is staged in the active result
+    set (``bench.records.output``: it moves into place with the command's other files) or,
+    without one, moved into place at once with ``os.replace``. On an exception (a signal
+    included) the temporary file is deleted, ``path`` is left untouched, and the exception
+    propagates. No viewer is spawned and nothing is sent over the network unless
+    ``view=True``, which opens the finished file in a viewer once it is in place.
 
     The stream is a fresh, non-global ``RecordingStream`` (own random recording id unless
     ``recording_id`` is given), so concurrent recordings in one process do not mix.
@@ -155,34 +188,35 @@ def recording(
     """
     from bench.records import provenance
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp.rrd", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    # mkstemp makes the file 0600; a recording is an ordinary output file, readable by others.
-    # (Not via os.umask: reading it means setting it, which races with other threads.)
-    os.chmod(tmp, 0o644)
-    rec = rr.RecordingStream(
-        app_id or provenance.app_id(),
-        recording_id=recording_id if recording_id is not None else uuid.uuid4(),
-    )
-    ok = False
-    try:
-        sinks = [rr.FileSink(str(tmp))] + ([rr.GrpcSink(stream_url)] if stream_url else [])
-        rec.set_sinks(*sinks)
-        provenance.log_to_recording(rec, name or _default_name(path))
-        yield rec
-        rec.flush()
-        ok = True
-    finally:
-        # disconnect() closes the file sink and writes the footer; after it the file is whole.
-        rec.disconnect()
-        if ok:
-            os.replace(tmp, path)
-        else:
-            tmp.unlink(missing_ok=True)
+    rs = active_result_set()
+    with staged_file(path) as tmp:
+        with signals_deferred():
+            rec = rr.RecordingStream(
+                app_id or provenance.app_id(),
+                recording_id=recording_id if recording_id is not None else uuid.uuid4(),
+            )
+        try:
+            sinks = [rr.FileSink(str(tmp))] + ([rr.GrpcSink(stream_url)] if stream_url else [])
+            rec.set_sinks(*sinks)
+            provenance.log_to_recording(rec, name or _default_name(path))
+            yield rec
+            try:
+                rec.flush()
+            except RuntimeError as e:  # the SDK's file writer died (disk full, I/O error)
+                raise _write_error(tmp, path, e) from None
+        finally:
+            # disconnect() closes the file sink and writes the footer; after it the file is
+            # whole. A signal inside it must not skip the cleanup (it once leaked the
+            # temporary .rrd): deferred to after it.
+            with signals_deferred():
+                rec.disconnect()
+        if not _complete(tmp):
+            raise _write_error(tmp, path, RuntimeError("the recording has no end marker"))
     if view:
-        spawn_viewer(path)
+        if rs is not None:
+            rs.after_commit(lambda: spawn_viewer(path))
+        else:
+            spawn_viewer(path)
 
 
 def _default_name(path: Path) -> str:
