@@ -13,11 +13,14 @@ Measures, in one run:
      offline reproduction's precomputed servo commands, mj_step, sensors copied out) -- the
      ceiling of any loop that steps MuJoCo from Python; the ratio says what the live
      system's own work costs.
-The motion loop is pinned to one CPU (and the client to another when there is one).
+  4. floor: an empty loop on the same 1 ms schedule, sleeping and spinning (--floor-s each):
+     the deadline misses of the machine itself.
+The motion loop is pinned to one CPU (`--cpu`; the session's logger process and the client
+to the other when there is one).
 Targets on an idle 2-core machine: p99 <= 2 ms, deadline misses <= 0.1 % of the steps,
 free-run >= 20x real time on one core. The load average is printed with the figures.
 
-Usage: .venv/bin/python benchmarks/live.py [--duration 60]
+Usage: .venv/bin/python benchmarks/live.py [--duration 60] [--wait sleep|spin]
 """
 
 from __future__ import annotations
@@ -50,12 +53,13 @@ def _cpus() -> tuple[set[int] | None, set[int] | None]:
 
 
 def session(out: Path, protocol: str, free_run: bool, client_args: list[str],
-            client_cpu, rt_priority=None) -> dict:
+            client_cpu, loop_cpu=None, rt_priority=None, wait="sleep") -> dict:
     import cwa
     from bench.live.session import LiveConfig, Session
 
     cfg = LiveConfig(motion_set=cwa.load("OP"), out=out, listen=("127.0.0.1", 0),
-                     protocol=protocol, free_run=free_run, rt_priority=rt_priority)
+                     protocol=protocol, free_run=free_run, rt_priority=rt_priority,
+                     wait=wait, cpu=loop_cpu)
     procs = []
 
     def start(addr):
@@ -110,27 +114,59 @@ def baseline_loop(csv: Path, engage_s: float) -> tuple[float, int]:
     return time.perf_counter() - t0, steps
 
 
+def floor_loop(seconds: float, wait: str, dt_ns: int = 1_000_000) -> dict:
+    """The machine's own floor: the same 1 ms schedule and miss definition as the session's
+    paced loop, with no work at all in a step. What this misses, no loop on this machine can
+    avoid (a VM whose host deschedules its virtual CPUs, wake-up latency from sleep)."""
+    n_steps = int(seconds * 1e9 / dt_ns)
+    clock = time.perf_counter_ns
+    misses, max_late = 0, 0
+    T0 = clock()
+    for n in range(n_steps):
+        due = T0 + n * dt_ns
+        now = clock()
+        if wait == "spin":
+            while now < due:
+                now = clock()
+        elif now < due:
+            time.sleep((due - now) * 1e-9)
+            now = clock()
+        late = now - due
+        misses += late > dt_ns
+        max_late = max(max_late, late)
+    return {"steps": n_steps, "misses": misses, "miss_fraction": misses / n_steps,
+            "max_late [ms]": max_late * 1e-6}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--rt-priority", type=int, default=None,
                     help="SCHED_FIFO priority of the paced loop (default: normal scheduling)")
+    ap.add_argument("--wait", choices=("sleep", "spin"), default="sleep",
+                    help="the paced loop's wait between steps (hexbench live --wait)")
+    ap.add_argument("--floor-s", type=float, default=20.0,
+                    help="seconds of the empty-loop floor measurement, per wait mode")
     a = ap.parse_args()
-    loop_cpu, client_cpu = _cpus()
-    if loop_cpu is not None:
-        os.sched_setaffinity(0, loop_cpu)
+    loop_cpus, client_cpu = _cpus()
+    loop_cpu = min(loop_cpus) if loop_cpus else None
     load0 = os.getloadavg()
     tmp = Path(tempfile.mkdtemp(prefix="hexbench-live-bench-"))
     # 1. paced, JSBSim in real time (the hover from 85 s of the AH-1S script, variant 4)
     paced = session(tmp / "paced", "fgnetfdm", False,
                     ["jsbsim", "--protocol", "fgnetfdm", "--start", "85", "--duration",
-                     str(a.duration), "--speed", "1"], client_cpu, a.rt_priority)
+                     str(a.duration), "--speed", "1"], client_cpu, loop_cpu, a.rt_priority,
+                    a.wait)
     # 2. free-run: the same input, replayed faster than the loop (the queue holds it)
     csv = tmp / "paced" / "live_input.csv"
     free = session(tmp / "free", "hexbench", True,
-                   ["replay", "--csv", str(csv), "--speed", "30"], client_cpu)
-    # 3. the baseline loop through the same motion
+                   ["replay", "--csv", str(csv), "--speed", "30"], client_cpu, loop_cpu)
+    # 3. the baseline loop through the same motion, on the loop's CPU
+    if loop_cpus is not None:
+        os.sched_setaffinity(0, loop_cpus)
     t_base, steps = baseline_loop(csv, paced["settings"]["engage_s"])
+    # 4. the machine's floor: an empty loop on the same schedule, both ways of waiting
+    floor = {w: floor_loop(a.floor_s, w) for w in ("sleep", "spin")}
     load1 = os.getloadavg()
     lat, dl = paced["latency"], paced["deadlines"]
     speed = free["physics"]["speed [x real time]"]
@@ -138,6 +174,7 @@ def main() -> None:
     report = {
         "load_average_1min": [round(load0[0], 2), round(load1[0], 2)],
         "rt_priority": a.rt_priority,
+        "wait": a.wait,
         "cpus": os.cpu_count(),
         "paced": {"session [s]": paced["physics"]["session [s]"],
                   "samples": paced["packets"]["consumed"],
@@ -152,6 +189,7 @@ def main() -> None:
         "baseline_mj_step_loop": {"steps": steps, "wall [s]": t_base,
                                   "speed [x real time]": base_speed},
         "free_run_over_baseline": speed / base_speed if speed else None,
+        "floor_empty_loop": floor,
         "targets": {"latency_p99 <= 2 ms": lat["p99 [ms]"] is not None
                     and lat["p99 [ms]"] <= 2.0,
                     "deadline misses <= 0.1 %": dl["fraction"] <= 1e-3,
@@ -160,7 +198,14 @@ def main() -> None:
     print(json.dumps(report, indent=2))
     print(f"paced: latency p50 {lat['p50 [ms]']:.2f} ms, p99 {lat['p99 [ms]']:.2f} ms, max "
           f"{lat['max [ms]']:.2f} ms; deadline misses {dl['misses']} of {dl['frames']} "
-          f"({100 * dl['fraction']:.3f} %)")
+          f"({100 * dl['fraction']:.3f} %), --wait {a.wait}")
+    for w, f in floor.items():
+        line = (f"floor, an empty loop on the same 1 ms schedule (--wait {w}): misses "
+                f"{100 * f['miss_fraction']:.3f} %, max late {f['max_late [ms]']:.2f} ms")
+        if w == a.wait:
+            line += (f"; the session missed {dl['fraction'] / max(f['miss_fraction'], 1e-9):.1f}x"
+                     f" as often")
+        print(line)
     print(f"free-run: {speed:.1f}x real time on one core; the bare mj_step loop "
           f"{base_speed:.1f}x (ratio {speed / base_speed:.2f}); load average "
           f"{load0[0]:.1f} -> {load1[0]:.1f} on {os.cpu_count()} CPUs")

@@ -151,3 +151,48 @@ def test_bad_options_are_one_line_and_exit_2(tmp_path, args, msg):
     assert r.exit_code == 2
     assert len(r.stderr.strip().splitlines()) == 1 and msg in r.stderr
     assert not (tmp_path / "x").exists()
+
+
+# --- how the paced loop waits and where it runs ----------------------------------------------
+def _cfg(**kw):
+    from pathlib import Path
+
+    import cwa
+    from bench.live.session import LiveConfig
+
+    return LiveConfig(motion_set=cwa.load("OP"), out=Path("unused"), **kw)
+
+
+def test_wait_and_cpu_options_are_checked_before_anything_runs(monkeypatch):
+    from bench.live import session as S
+    from cwa.errors import InputError
+
+    with pytest.raises(InputError, match="--wait must be sleep or spin, got 'busy'"):
+        S.check_config(_cfg(wait="busy"))
+    bad = max(os.sched_getaffinity(0)) + 1
+    with pytest.raises(InputError, match=f"--cpu {bad}: not a CPU this process may use"):
+        S.check_config(_cfg(cpu=bad))
+    S.check_config(_cfg(wait="spin", cpu=min(os.sched_getaffinity(0))))
+    # a spinning SCHED_FIFO loop under the kernel's real-time throttling would stall
+    monkeypatch.setattr(S, "rt_throttle", lambda: (950000, 1000000))
+    with pytest.raises(InputError, match="throttles real-time threads to 950000 us of every "
+                                         "1000000 us.*stall for 50 ms"):
+        S.check_config(_cfg(wait="spin", rt_priority=10))
+    S.check_config(_cfg(wait="sleep", rt_priority=10))  # sleeping gives the budget back
+    S.check_config(_cfg(wait="spin", rt_priority=10, free_run=True))  # never waits on a clock
+    monkeypatch.setattr(S, "rt_throttle", lambda: None)  # throttling off (-1)
+    S.check_config(_cfg(wait="spin", rt_priority=10))
+
+
+def test_rt_throttle_reads_the_kernel_setting():
+    from pathlib import Path
+
+    from bench.live.session import rt_throttle
+
+    f = Path("/proc/sys/kernel/sched_rt_runtime_us")
+    if not f.exists():
+        assert rt_throttle() is None
+        return
+    rt = int(f.read_text())
+    period = int(Path("/proc/sys/kernel/sched_rt_period_us").read_text())
+    assert rt_throttle() == (None if rt < 0 or rt >= period else (rt, period))

@@ -342,9 +342,12 @@ def test_steering_sense_per_axis_and_commanded_vs_measured(tmp_path):
 
 
 # --- wall-clock pacing and a flood ---------------------------------------------------------
-def test_paced_session_survives_a_flood_and_reports_deadlines(tmp_path):
+@pytest.mark.parametrize("wait", ["sleep", "spin"])
+def test_paced_session_survives_a_flood_and_reports_deadlines(tmp_path, wait):
     out = tmp_path / "live"
-    live = Live(out, "-m", "OP", "--protocol", "hexbench", "--duration", "2.5")
+    cpu = max(os.sched_getaffinity(0))
+    live = Live(out, "-m", "OP", "--protocol", "hexbench", "--duration", "2.5", "--wait", wait,
+                "--cpu", str(cpu))
     s_ = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     addr = ("127.0.0.1", live.port)
     try:
@@ -373,6 +376,7 @@ def test_paced_session_survives_a_flood_and_reports_deadlines(tmp_path):
     assert dl["frames"] == s["physics"]["steps"] >= 2500
     assert 0 <= dl["misses"] <= dl["frames"]
     assert s["physics"]["session [s]"] == pytest.approx(s["physics"]["wall [s]"], rel=0.2)
+    assert s["settings"]["wait"] == wait and s["settings"]["cpu"] == cpu
 
 
 # --- the loop allocates nothing that lasts ---------------------------------------------------

@@ -66,6 +66,13 @@ def cmd_live(
     rt_priority: Annotated[int | None, typer.Option(
         help="Run the motion loop under SCHED_FIFO at this priority (1-99; Linux, needs "
              "CAP_SYS_NICE).")] = None,
+    wait: Annotated[str, typer.Option(
+        help="Between paced physics steps: sleep (yield the CPU) or spin (busy-wait on the "
+             "clock: steadier deadlines where waking from sleep is slow, e.g. in a VM, at "
+             "the cost of one whole CPU; use it with --cpu).")] = "sleep",
+    cpu: Annotated[int | None, typer.Option(
+        help="Pin the motion loop to this CPU (Linux) and the recording's logger process "
+             "to the others.")] = None,
     quiet: QuietOpt = False,
     platform: PlatformOpt = None,
 ) -> None:
@@ -103,7 +110,7 @@ def cmd_live(
                      rate_hz=rate, engage_s=engage, watchdog_s=watchdog, free_run=free_run,
                      duration_s=duration, send=dest, auto_engage=not no_auto_engage,
                      tilt=tilt, export_csv=export == "csv", rt_priority=rt_priority,
-                     command_line=shlex.join(["hexbench", *sys.argv[1:]]))
+                     wait=wait, cpu=cpu, command_line=shlex.join(["hexbench", *sys.argv[1:]]))
     check_config(cfg)
     url = connect
     if view:

@@ -128,6 +128,11 @@ class Recorder:
         self.csv_parts: dict[int, Path] = {}
         self._closed = False
 
+    @property
+    def pid(self) -> int:
+        """The logger process's id."""
+        return self._proc.pid
+
     def _collect(self) -> None:
         while self._back.poll(0):
             kind, val = self._back.recv()

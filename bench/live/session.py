@@ -114,12 +114,40 @@ def check_config(cfg) -> tuple[float, float, float, int]:
                                            and cfg.duration_s > 0):
         raise InputError(f"--duration must be a positive number of seconds, got "
                          f"{cfg.duration_s}")
+    if cfg.wait not in ("sleep", "spin"):
+        raise InputError(f"--wait must be sleep or spin, got {cfg.wait!r}")
+    if cfg.cpu is not None:
+        allowed = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+        if cfg.cpu not in allowed:
+            raise InputError(f"--cpu {cfg.cpu}: not a CPU this process may use "
+                             f"({', '.join(map(str, allowed)) or 'no affinity control here'})")
+    if cfg.wait == "spin" and cfg.rt_priority is not None and not cfg.free_run:
+        rt = rt_throttle()
+        if rt is not None:
+            # a SCHED_FIFO thread that never sleeps uses up the real-time budget and the
+            # kernel then stops it for the rest of each period (measured here: 52 ms stalls)
+            raise InputError(f"--wait spin with --rt-priority: the kernel throttles real-time "
+                             f"threads to {rt[0]} us of every {rt[1]} us "
+                             f"(/proc/sys/kernel/sched_rt_runtime_us), so a spinning loop "
+                             f"would stall for {(rt[1] - rt[0]) // 1000} ms each period; use "
+                             f"one of the two, or set sched_rt_runtime_us to -1")
     dt = float(load_assumptions()["solver"]["timestep_s"])
     n = round(1.0 / (rate * dt))
     if n < 1 or abs(n * rate * dt - 1.0) > 1e-9:
         raise InputError(f"--rate {rate:g} Hz: the input period must be a whole number of "
                          f"{dt * 1e3:g} ms physics steps (e.g. 50, 100, 200, 250, 500 Hz)")
     return rate, engage, watchdog, n
+
+
+def rt_throttle() -> tuple[int, int] | None:
+    """(runtime, period) [us] of the kernel's real-time throttling, or None when it is off
+    or unknown (not Linux)."""
+    try:
+        rt = int(Path("/proc/sys/kernel/sched_rt_runtime_us").read_text())
+        period = int(Path("/proc/sys/kernel/sched_rt_period_us").read_text())
+    except (OSError, ValueError):
+        return None
+    return None if rt < 0 or rt >= period else (rt, period)
 
 
 @dataclass(frozen=True)
@@ -142,6 +170,8 @@ class LiveConfig:
     tilt: str = "exact"
     export_csv: bool = False
     rt_priority: int | None = None  # SCHED_FIFO priority of the motion loop (Linux), if any
+    wait: str = "sleep"  # between paced steps: "sleep" (yield the CPU) or "spin" (busy-wait)
+    cpu: int | None = None  # pin the motion loop to this CPU (Linux), the logger off it
     platform: object = None  # a bench.platform Platform; None: the default (AVES)
     command_line: str = ""
     settings: dict = field(default_factory=dict)  # resolved values (filled by Session)
@@ -232,7 +262,8 @@ class Session:
                          "physics_step_s": self.dt, "free_run": cfg.free_run,
                          "queue_samples": len(self.rx.q),
                          "emergency_time_s": self.params.emergency_time_s,
-                         "extrapolate_periods": float(a["extrapolate_periods"])}
+                         "extrapolate_periods": float(a["extrapolate_periods"]),
+                         "wait": cfg.wait, "cpu": cfg.cpu, "rt_priority": cfg.rt_priority}
 
     def _warm_up(self) -> None:
         """Load (or compile) every compiled step once, before the first datagram counts."""
@@ -603,6 +634,7 @@ class Session:
             old_switch = sys.getswitchinterval()
             sys.setswitchinterval(self.switch_interval)
             old_sched = self._realtime_priority()  # after the logger started: not inherited
+            old_cpus = self._pin()
             t_wall0 = time.perf_counter()
             try:
                 if self.on_ready is not None:
@@ -615,6 +647,8 @@ class Session:
                 sys.setswitchinterval(old_switch)
                 if old_sched is not None:
                     os.sched_setscheduler(0, *old_sched)
+                if old_cpus is not None:
+                    os.sched_setaffinity(0, old_cpus)
             wall = time.perf_counter() - t_wall0
             self.rec.cur.texts.append((self.n * self.dt, "live/states",
                                        f"session end ({self.stop_reason})"))
@@ -656,17 +690,41 @@ class Session:
                              f"CAP_SYS_NICE or an rtprio limit)") from None
         return old
 
+    def _pin(self):
+        """Pin the motion loop's thread to ``cpu`` and the logger process to the other CPUs
+        (so it never preempts the loop); returns the loop's old CPU set or None."""
+        cpu = self.cfg.cpu
+        if cpu is None:
+            return None
+        old = os.sched_getaffinity(0)
+        others = old - {cpu}
+        if others:
+            try:
+                os.sched_setaffinity(self.rec.pid, others)
+            except ProcessLookupError:
+                pass  # the logger already ended; the recorder reports why on close
+        os.sched_setaffinity(0, {cpu})
+        return old
+
     def _loop_wall(self) -> None:
         dt_ns = int(round(self.dt * 1e9))
-        T0 = time.perf_counter_ns()
+        spin = self.cfg.wait == "spin"
+        clock = time.perf_counter_ns
+        T0 = clock()
         while True:
             due = T0 + self.n * dt_ns
-            now = time.perf_counter_ns()
+            now = clock()
             if now < due:
-                time.sleep((due - now) * 1e-9)
-                t1 = time.perf_counter_ns()
-                self.idle_s += (t1 - now) * 1e-9
-                now = t1
+                t_wait = now
+                if spin:
+                    # a sleeping vCPU or idle core may take milliseconds to wake (measured on
+                    # this VM: 2-5 % of 1 ms deadlines missed by any sleep, 0.01 % spinning)
+                    while now < due:
+                        now = clock()
+                else:
+                    time.sleep((due - now) * 1e-9)
+                    now = clock()
+                self.idle_s += (now - t_wait) * 1e-9
             late = now - due
             if late > dt_ns:
                 self.misses += 1
