@@ -195,8 +195,10 @@ def main() -> None:
         with open_executor(None) as ex:
             res["cE"] = campaign(ex, seeds, tmp / "embedded")
             threads = ex.threads
-    la1, note1 = load_note()
-    loaded = "  [LOADED MACHINE]" if max(la0, la1) > 0.25 * (os.cpu_count() or 1) else ""
+    la1 = os.getloadavg()[0]
+    # the load at the end includes this benchmark's own two workers: only the start tells
+    # whether something else was running
+    loaded = "  [LOADED MACHINE]" if la0 > 0.25 * (os.cpu_count() or 1) else ""
 
     (w1, s1, c1, n, j1), (w2, s2, c2, _, j2) = res["c1"], res["c2"]
     wE, jE = res["cE"][0], res["cE"][-1]
@@ -212,6 +214,10 @@ def main() -> None:
     sp = w1 / w2
     print(f"  speed-up 2 workers / 1 worker: {sp:.2f}x (target >= 1.8x: "
           f"{'met' if sp >= 1.8 else 'NOT met'}){loaded}")
+    print(f"  the work itself: a unit computes {c2 / c1:.3f}x as long with both cores busy "
+          f"as with one, so 2 workers can be at most {2 * c1 / c2:.2f}x one worker on this "
+          f"machine (shared cache and memory, or the VM's host); reached: "
+          f"{sp / (2 * c1 / c2):.2f} of that")
     print(f"  2 workers / embedded: {wE / w2:.2f}x{loaded}")
     per_unit = 1e3 * (s1 - c1) / n
     print(f"  scheduler overhead on 1 worker: (time tasks ran - time computing) / units = "
@@ -234,7 +240,8 @@ def main() -> None:
           f"({g_local / g2:.2f}x the direct call){loaded}")
     print(f"  chunked = whole, bit for bit: {np.array_equal(F_local, F1, equal_nan=True)} "
           f"and {np.array_equal(F_local, F2, equal_nan=True)}")
-    print(f"\nat end: {note1}")
+    print(f"\nat end: load average {la1:.2f} on {os.cpu_count()} cores (this benchmark's own "
+          f"workers included)")
 
 
 if __name__ == "__main__":
