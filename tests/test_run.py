@@ -117,3 +117,22 @@ def test_run_report_and_matlab_export(op_run):
     csvrec = read_flight_data(op_run / "run.csv")
     np.testing.assert_array_equal(back.f_AA, csvrec.f_AA)
     assert json.loads(m["provenance"])["command"] == "run"
+
+
+@pytest.mark.slow
+def test_demo_fades_the_jsbsim_hover_in_from_trim_and_motion_beats_none(tmp_path):
+    """`make demo`: the 30 kt AH-1S hover starts off trim (its hover roll puts 0.35 m/s^2 in
+    f_y); the demo ramps it in over the engage time, so no step at t = 0, and OP's measured
+    VMPE is below that of no motion, as Table 4.8 has it for this kind of record."""
+    from bench.physics.model import load_assumptions
+
+    out = tmp_path / "demo"
+    r = runner.invoke(app, ["demo", "--out", str(out), "-q"])
+    assert r.exit_code == 0, r.output
+    s = json.loads((out / "run.json").read_text())
+    assert s["start"]["at_trim"] is True
+    assert s["start"]["fade_in_s"] == load_assumptions()["live"]["engage_s"]
+    assert s["start"]["off_trim_axes"]["f_y"]["offset"] == pytest.approx(0.353, abs=0.01)
+    assert not any("trim" in f for f in s["vmpe_flags"])
+    assert 0 < s["vmpe_norm"] < 1
+    assert {p.name for p in out.iterdir()} == {"run.json", "run.html", "run.rrd", "run.csv"}

@@ -26,6 +26,11 @@ def cmd_demo(out: Annotated[Path, typer.Option(help="Output folder.")] = Path("r
     turbulence (AH-1S, bench/data/flight/records/hover_30kt.csv) through the CWA with motion set
     OP and the MuJoCo bench, written to run.json, run.html, run.rrd and run.csv. OP, not the
     other commands' default ST: it is the set the thesis arrives at for this task (Table 4.7),
-    so the demo shows its result."""
+    so the demo shows its result. The AH-1S hovers at about -2 deg of roll, so the record
+    starts at f_y = 0.35 m/s^2, not at trim; the demo fades it in from trim over the live
+    system's engage time (assumptions.toml [live] engage_s), as a motion system engages."""
+    from bench.physics.model import load_assumptions
+
     cmd_run(DEMO_INPUT, motion_set="OP", out=out, export="csv", columns=None, tilt="exact",
-            view=False, quiet=quiet, platform=platform)
+            view=False, quiet=quiet, platform=platform,
+            fade_in=float(load_assumptions()["live"]["engage_s"]))
