@@ -29,11 +29,12 @@ Choices (the thesis leaves them open):
   (the thesis' figures show deg/s). The normalised values are ratios of like quantities and
   do not depend on the unit, nor does VMPE_norm, which averages two such ratios.
 * A motionless axis -- one on which the aircraft is perceived exactly as the no-motion
-  simulator (RMSE_NO,i = 0: a record at trim, f_y = 0 throughout a single-axis test) -- is a
-  valid case with no defined normalised RMSE: it is NaN (null in JSON, with the reason in
-  ``to_dict()["undefined"]``). If every axis of one kind is motionless, eq. 4.5 (or 4.6) is
-  undefined too and eq. 4.7 is the other kind's normalised VMPE alone; if both are, VMPE_norm
-  is undefined. (The thesis' records always move; it does not treat this case.)
+  simulator (RMSE_NO,i = 0, to rounding: at most ``MOTIONLESS_RMSE``; a record at trim, f_y = 0
+  throughout a single-axis test) -- is a valid case with no defined normalised RMSE: it is NaN
+  (null in JSON, with the reason in ``to_dict()["undefined"]``). If every axis of one kind is
+  motionless, eq. 4.5 (or 4.6) is undefined too and eq. 4.7 is the other kind's normalised
+  VMPE alone; if both are, VMPE_norm is undefined. (The thesis' records always move; it does
+  not treat this case.)
 * Perception thresholds (Table 2.1) are off by default; ``thresholds=True`` applies them to
   aircraft, simulator and baseline alike (see ``cwa.perception``).
 * Signals are compared from the first sample (no transient is skipped; records start at
@@ -62,6 +63,12 @@ from .perception import (
 )
 
 DEG = 180.0 / math.pi
+# A motionless axis, numerically: a no-motion baseline RMSE at or below this floor is rounding,
+# not motion. Found live: a constant roll rate, filters started in steady state, left a
+# baseline of 7e-17 rad/s and a normalised roll RMSE of 2e13. ASSUMPTION: 1e-9 in SI units
+# (m/s^2, rad/s) for both kinds: 6.7 orders below the smallest Table 2.1 threshold
+# (5.21e-3 rad/s), about 5 above the rounding of a specific force of g (2e-15 m/s^2).
+MOTIONLESS_RMSE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -140,22 +147,25 @@ class VMPE:
     def undefined(self) -> dict[str, str]:
         """Every value that is null (NaN) because an axis is motionless, with the reason."""
         why_axis = ("motionless axis: the aircraft is perceived exactly as at rest, so the "
-                    "no-motion baseline RMSE is 0 and the normalised RMSE (eq. {eq}) is "
-                    "undefined")
+                    f"no-motion baseline RMSE is 0 (at most {MOTIONLESS_RMSE:g}: rounding) and "
+                    "the normalised RMSE (eq. {eq}) is undefined")
         out = {}
         for name, names, base, eq in (("rmse_norm_f", F_AXES, self.rmse_no_f, "4.3"),
                                       ("rmse_norm_omega", OMEGA_AXES, self.rmse_no_omega,
                                        "4.4")):
             for i, n in enumerate(names):
-                if not base[i] > 0:
+                if not base[i] > MOTIONLESS_RMSE:
                     out[f"{name}.{n}"] = why_axis.format(eq=eq)
-        kinds = (("VMPE_norm_f", self.VMPE_no_f, "4.5", "specific-force"),
-                 ("VMPE_norm_omega", self.VMPE_no_omega, "4.6", "angular-rate"))
-        for name, base, eq, kind in kinds:
-            if not base > 0:
+        moving_f = _any_moving(self.rmse_no_f, [F_AXES.index(a) for a in self.axes_f])
+        moving_w = _any_moving(self.rmse_no_omega,
+                               [OMEGA_AXES.index(a) for a in self.axes_omega])
+        kinds = (("VMPE_norm_f", moving_f, "4.5", "specific-force"),
+                 ("VMPE_norm_omega", moving_w, "4.6", "angular-rate"))
+        for name, moving, eq, kind in kinds:
+            if not moving:
                 out[name] = (f"every dominant {kind} axis is motionless (no-motion baseline 0): "
                              f"eq. {eq} is undefined and eq. 4.7 uses the other kind alone")
-        if not (self.VMPE_no_f > 0 or self.VMPE_no_omega > 0):
+        if not (moving_f or moving_w):
             out["VMPE_norm"] = ("the aircraft is perceived as at rest on every dominant axis: "
                                 "no normalised VMPE is defined (eq. 4.7)")
         return out
@@ -226,6 +236,11 @@ def vmpe(f_A, omega_A, f_S, omega_S, dt: float, *, perceived: bool = True,
     return _from_sums(ss, ss_no, N, i_f, i_w, axes_f, axes_omega, perceived, thresholds)
 
 
+def _any_moving(rmse_no: np.ndarray, idx) -> bool:
+    """Whether any of the dominant axes ``idx`` moves (baseline above MOTIONLESS_RMSE)."""
+    return bool(np.any(np.asarray(rmse_no)[list(idx)] > MOTIONLESS_RMSE))
+
+
 def _from_sums(ss, ss_no, N, i_f, i_w, axes_f, axes_omega, perceived, thresholds) -> VMPE:
     """Eqs 2.23-2.26 and 4.3-4.7 from the squared-error sums of the simulator records ``ss``
     (..., 6) and the no-motion baseline ``ss_no`` (6,) over N samples."""
@@ -237,11 +252,14 @@ def _from_sums(ss, ss_no, N, i_f, i_w, axes_f, axes_omega, perceived, thresholds
     V_w = rmse_w[..., i_w].mean(axis=-1)  # eq. 2.26
     V_no_f = float(rmse_no_f[i_f].mean())
     V_no_w = float(rmse_no_w[i_w].mean())
+    mov_f, mov_w = rmse_no_f > MOTIONLESS_RMSE, rmse_no_w > MOTIONLESS_RMSE
     with np.errstate(divide="ignore", invalid="ignore"):
-        nf = np.where(rmse_no_f > 0, rmse_f / np.where(rmse_no_f > 0, rmse_no_f, 1.0), np.nan)
-        nw = np.where(rmse_no_w > 0, rmse_w / np.where(rmse_no_w > 0, rmse_no_w, 1.0), np.nan)
-        Vn_f = V_f / V_no_f if V_no_f > 0 else np.full(np.shape(V_f), np.nan)  # eq. 4.5
-        Vn_w = V_w / V_no_w if V_no_w > 0 else np.full(np.shape(V_w), np.nan)  # eq. 4.6
+        nf = np.where(mov_f, rmse_f / np.where(mov_f, rmse_no_f, 1.0), np.nan)
+        nw = np.where(mov_w, rmse_w / np.where(mov_w, rmse_no_w, 1.0), np.nan)
+        Vn_f = (V_f / V_no_f if _any_moving(rmse_no_f, i_f)
+                else np.full(np.shape(V_f), np.nan))  # eq. 4.5
+        Vn_w = (V_w / V_no_w if _any_moving(rmse_no_w, i_w)
+                else np.full(np.shape(V_w), np.nan))  # eq. 4.6
     return VMPE(rmse_f=rmse_f, rmse_omega=rmse_w, rmse_no_f=rmse_no_f, rmse_no_omega=rmse_no_w,
                 rmse_norm_f=nf, rmse_norm_omega=nw, VMPE_f=V_f, VMPE_omega=V_w,
                 VMPE_no_f=V_no_f, VMPE_no_omega=V_no_w, VMPE_norm_f=np.asarray(Vn_f),

@@ -153,6 +153,39 @@ def test_zero_baseline_axis_is_nan():
     assert np.isfinite(v.VMPE_norm)
 
 
+def test_a_constant_rate_from_the_first_sample_is_perceived_as_at_rest():
+    """The canal model is a high-pass started in steady state at the first sample, so a roll
+    rate held constant throughout is perceived exactly as at rest: in theory the no-motion
+    baseline of p is 0, in floating point a few 1e-17 (found live: a normalised VMPE of
+    1.2e13). The angular-rate side is undefined, not a huge number; a constant sway force is
+    a felt tilt (the otolith passes it), so the specific-force side stays defined."""
+    N, dt = 300, 0.01
+    f = np.tile([0.0, 0.3, -G0], (N, 1))
+    w = np.tile([0.05, 0.0, 0.0], (N, 1))
+    sim_f, sim_w = f.copy(), w.copy()
+    sim_f[:, 1] += 0.05 * np.sin(np.arange(N) * dt * 3)  # the simulator moves; the aircraft's
+    sim_w[:, 0] += 0.01 * np.sin(np.arange(N) * dt * 2)  # rates are perceived as at rest
+    v = vmpe(f, w, sim_f, sim_w, dt)
+    assert np.all(v.rmse_no_omega <= cwa.vmpe.MOTIONLESS_RMSE)
+    assert v.rmse_no_f[1] > 0.1  # the sway force is felt
+    assert v.rmse_omega[0] > 1e-4  # the simulator's roll error itself is real
+    assert np.all(np.isnan(v.rmse_norm_omega)) and math.isnan(v.VMPE_norm_omega)
+    assert np.isfinite(v.rmse_norm_f[1]) and np.isfinite(v.VMPE_norm_f)
+    assert v.VMPE_norm == v.VMPE_norm_f  # eq. 4.7 with the defined kind alone
+    und = v.to_dict()["undefined"]
+    assert {"rmse_norm_omega.p", "VMPE_norm_omega"} <= set(und) and "VMPE_norm" not in und
+
+
+def test_a_baseline_just_above_the_floor_still_normalises():
+    """The floor decides nothing for a moving axis: a roll rate of 1e-6 rad/s amplitude
+    (2e-4 of the Table 2.1 threshold) still has its normalised RMSE."""
+    f, w, dt = synthetic(seed=6)
+    w[:, 0] = 1e-6 * np.sin(np.arange(len(w)) * dt)
+    v = vmpe(f, w, f, w * 0.5, dt)
+    assert v.rmse_no_omega[0] > 100 * cwa.vmpe.MOTIONLESS_RMSE
+    assert v.rmse_norm_omega[0] == pytest.approx(0.5, rel=1e-9)
+
+
 def test_head_transfer_is_applied():
     f, w, dt = synthetic(seed=7)
     v0 = vmpe(f, w, f, w, dt, R_A=[0.0, 0.0, -1.0])
