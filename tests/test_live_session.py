@@ -463,3 +463,52 @@ def test_free_run_segments_step_the_physics_exactly_like_the_paced_loop(tmp_path
     for name in ("f_meas", "w_meas", "qfree", "leg_meas", "leg_cmd"):
         np.testing.assert_array_equal(a[:-1, C[name]], b[:-1, C[name]])
     assert np.abs(a[:-1, C["f_meas"]] - a[0, C["f_meas"]]).max() > 0.1  # it moved
+
+
+# --- --connect: the live stream reaches a running Rerun server -------------------------------
+def test_connect_streams_what_live_rrd_holds_to_a_running_rerun_server(tmp_path):
+    """A real Rerun receiver on loopback (`rerun --save`: the gRPC server a viewer would be,
+    writing what arrives to a file) gets the session over --connect; `rerun rrd compare`
+    finds it equal to the session's own live.rrd."""
+    from bench.records.rrd import analytics_off_env, rerun_cli
+
+    with socket.socket() as s_:  # a free loopback port for the receiver
+        s_.bind(("127.0.0.1", 0))
+        port = s_.getsockname()[1]
+    got = tmp_path / "received.rrd"
+    rx = subprocess.Popen([*rerun_cli(), "--save", str(got), "--bind", "127.0.0.1", "--port",
+                           str(port)], env=analytics_off_env(), stdout=subprocess.DEVNULL,
+                          stderr=subprocess.DEVNULL, start_new_session=True)
+    out = tmp_path / "live"
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        end = time.monotonic() + 30
+        while time.monotonic() < end:  # the receiver is listening
+            with socket.socket() as probe:
+                if probe.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.1)
+        live = Live(out, "-m", "OP", "--protocol", "hexbench", "--free-run", "--engage", "0.5",
+                    "--connect", f"rerun+http://127.0.0.1:{port}/proxy")
+        for k in range(200):  # 2 s of a roll-rate and sway pulse
+            on = 0.5 <= 0.01 * k < 1.0
+            tx.sendto(P.encode_hexbench(k, 0.01 * k, (0.0, 0.5 if on else 0.0, -9.80665),
+                                        (0.1 if on else 0.0, 0.0, 0.0)), ("127.0.0.1", live.port))
+            time.sleep(0.002)
+        tx.sendto(P.encode_control(P.CMD_STOP), ("127.0.0.1", live.port))
+        rc, err = live.finish(120)
+        assert rc == 0, err
+    finally:
+        tx.close()
+        if rx.poll() is None:
+            rx.send_signal(signal.SIGINT)  # the receiver flushes and closes its file
+        try:
+            rx.wait(30)
+        except subprocess.TimeoutExpired:
+            rx.kill()
+            rx.wait(10)
+    verify_rrd(out / "live.rrd")
+    assert got.exists() and got.stat().st_size > 10_000
+    cmp_ = subprocess.run([*rerun_cli(), "rrd", "compare", str(got), str(out / "live.rrd")],
+                          env=analytics_off_env(), capture_output=True, text=True, timeout=120)
+    assert cmp_.returncode == 0, cmp_.stdout + cmp_.stderr
