@@ -527,3 +527,31 @@ def test_python_startup_is_the_only_window(tmp_path):
             "print(sorted(m for m in sys.modules if m.startswith(('typer', 'numpy', 'bench.'))))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.stdout.strip() == "['bench.cli']", r.stdout
+
+
+def test_a_later_run_removes_the_optional_files_of_an_earlier_one_and_nothing_else(tmp_path):
+    """A folder holds one run's set: `run --export csv,mat` then `run` without --export
+    leaves no run.csv/run.mat of the first run beside the second's run.json; files the
+    command does not own stay; a second run that fails keeps the first whole."""
+    rec = record(tmp_path)
+    out = tmp_path / "res"
+    assert invoke("run", rec, "-m", "ST", "--out", out, "--export", "csv,mat",
+                  "-q").exit_code == 0
+    (out / "notes.txt").write_text("mine")
+    first = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert {"run.csv", "run.mat", "run.json"} <= set(first)
+    bad = invoke("run", rec, "-m", "NO_SUCH_SET", "--out", out, "-q")
+    assert bad.exit_code == 2
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == first  # untouched
+    assert invoke("run", rec, "-m", "OP", "--out", out, "-q").exit_code == 0
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "run.html", "run.json",
+                                                      "run.rrd"]
+    assert json.loads((out / "run.json").read_text())["motion_set"] == "OP"
+    assert (out / "notes.txt").read_text() == "mine"
+    # the same for `cwa`: cwa.csv of an earlier --export csv goes with the next plain run
+    assert invoke("cwa", rec, "-m", "ST", "--out", out, "--export", "csv", "-q").exit_code == 0
+    assert (out / "cwa.csv").exists()
+    assert invoke("cwa", rec, "-m", "ST", "--out", out, "-q").exit_code == 0
+    assert not (out / "cwa.csv").exists() and (out / "cwa.json").exists()
+    assert (out / "run.json").exists()  # another command's set is not this one's family
+    assert no_temporaries(out)

@@ -469,7 +469,7 @@ def test_free_run_segments_step_the_physics_exactly_like_the_paced_loop(tmp_path
 def test_connect_streams_what_live_rrd_holds_to_a_running_rerun_server(tmp_path):
     """A real Rerun receiver on loopback (`rerun --save`: the gRPC server a viewer would be,
     writing what arrives to a file) gets the session over --connect; `rerun rrd compare`
-    finds it equal to the session's own live.rrd."""
+    finds it equal to the session's own live.rrd. An earlier session's extra files go."""
     from bench.records.rrd import analytics_off_env, rerun_cli
 
     with socket.socket() as s_:  # a free loopback port for the receiver
@@ -480,6 +480,10 @@ def test_connect_streams_what_live_rrd_holds_to_a_running_rerun_server(tmp_path)
                            str(port)], env=analytics_off_env(), stdout=subprocess.DEVNULL,
                           stderr=subprocess.DEVNULL, start_new_session=True)
     out = tmp_path / "live"
+    out.mkdir()  # an earlier session's files: 3 engagements and --export csv
+    for stale in ("live_input_2.csv", "live_input_3.csv", "live.csv"):
+        (out / stale).write_text("old\n")
+    (out / "live_input_notes.csv").write_text("not hexbench's\n")
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         end = time.monotonic() + 30
@@ -508,6 +512,8 @@ def test_connect_streams_what_live_rrd_holds_to_a_running_rerun_server(tmp_path)
             rx.kill()
             rx.wait(10)
     verify_rrd(out / "live.rrd")
+    assert sorted(p.name for p in out.iterdir()) == [  # this session's set, and the stranger
+        "live.json", "live.rrd", "live_input.csv", "live_input_notes.csv"]
     assert got.exists() and got.stat().st_size > 10_000
     cmp_ = subprocess.run([*rerun_cli(), "rrd", "compare", str(got), str(out / "live.rrd")],
                           env=analytics_off_env(), capture_output=True, text=True, timeout=120)

@@ -52,7 +52,7 @@ def cmd_cwa(
     from bench.records.csvfile import csv_text
     from bench.records.flightdata import fade_in_from_trim, trim_offsets, trim_warning
     from bench.records.matfile import write_mat
-    from bench.records.output import atomic_write_text, json_text
+    from bench.records.output import atomic_write_text, json_text, supersede
     from bench.records.readers import read_flight_data
     from bench.studies.cwa_only import cwa_summary, cwa_timeseries
 
@@ -78,6 +78,7 @@ def cmd_cwa(
     written = list(texts)
     if "mat" in kinds:
         written.append(write_mat(out / "cwa.mat", series))
+    supersede(out / "cwa.csv", out / "cwa.mat")  # an earlier --export's, unless rewritten
     if not quiet:
         typer.echo(f"CWA run of {fd.source} ({fd.duration:.1f} s at {fd.rate_hz:.0f} Hz) with "
                    f"motion set {ms.name}")

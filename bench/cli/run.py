@@ -71,7 +71,7 @@ def cmd_run(
     from bench.records.csvfile import write_columns_csv
     from bench.records.flightdata import trim_offsets, trim_warning
     from bench.records.matfile import write_mat
-    from bench.records.output import atomic_write_text, json_text
+    from bench.records.output import atomic_write_text, json_text, supersede
     from bench.records.readers import read_flight_data
     from bench.records.rrd import recording
     from bench.reports.run_report import run_page, verdict, where
@@ -114,6 +114,7 @@ def cmd_run(
         atomic_write_text(p, txt)
     if "mat" in kinds:
         written.append(write_mat(out / "run.mat", series))
+    supersede(out / "run.csv", out / "run.mat")  # an earlier --export's, unless rewritten
     s = r.summary
     if not quiet:
         typer.echo(f"normalised VMPE (bench measured): {verdict(s['vmpe_norm'])}")

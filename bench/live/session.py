@@ -666,11 +666,15 @@ class Session:
                  for e in self.rec.csv_parts}
         written = self.rec.finalize_csv(names)
         summary = self._summary(wall, names)
-        from bench.records.output import write_json
+        from bench.records.output import supersede, write_json
 
         write_json(out / "live.json", summary)
         if cfg.export_csv:
             self._export_csv(out / "live.csv")
+        # an earlier session's files that this one does not write (more engagements, --export)
+        supersede(out / "live.csv", out / "live_input.csv",
+                  *(f for f in out.glob("live_input_*.csv")
+                    if f.stem.removeprefix("live_input_").isdigit()))
         self.written = [out / "live.json", out / "live.rrd", *written]
         return summary
 

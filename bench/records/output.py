@@ -19,9 +19,14 @@ command run, ``bench.cli.common.handles_input_errors``):
    deferred meanwhile, so cleanup itself cannot be interrupted) and every folder the set
    created is removed again if it is empty.
 
-Not covered: SIGKILL or a power cut *during* the commit's renames (a few microseconds); files
-that an earlier run wrote and this one does not (e.g. ``run.csv`` of an earlier
-``--export csv`` run) are left as they are. Outside a result set (library use, tests) each
+4. **Superseded files.** A command names the optional files of its family that this run does
+   not write (:func:`supersede`: ``run.csv`` and ``run.mat`` of ``run`` without ``--export``,
+   the ``live_input_N.csv`` of engagements an earlier session had); the commit removes them
+   right after the renames, inside the same deferred-signal block, so a folder never holds an
+   earlier run's file beside this run's set. Only those exact names are touched.
+
+Not covered: SIGKILL or a power cut *during* the commit's renames (a few microseconds).
+Outside a result set (library use, tests) each
 writer still replaces its one file atomically. Output files get mode 0644 whatever the umask.
 """
 
@@ -149,6 +154,7 @@ class ResultSet:
         self._staged: list[tuple[Path, Path]] = []  # (temporary, final)
         self._made_dirs: list[Path] = []
         self._after: list[Callable[[], None]] = []
+        self._superseded: list[Path] = []
 
     @property
     def files(self) -> list[Path]:
@@ -186,6 +192,11 @@ class ResultSet:
             tmp.unlink(missing_ok=True)
             self._staged = [(t, f) for t, f in self._staged if t != tmp]
 
+    def supersede(self, *paths: str | Path) -> None:
+        """Files of this command's family that the commit removes unless this run staged
+        them (module docstring, 4)."""
+        self._superseded.extend(Path(p) for p in paths)
+
     def after_commit(self, fn: Callable[[], None]) -> None:
         """Call ``fn`` once the set is in place (e.g. open a viewer on it)."""
         self._after.append(fn)
@@ -203,10 +214,16 @@ class ResultSet:
             for tmp, final in self._staged:
                 os.replace(tmp, final)
                 done.append(final)
-            for d in {f.parent for f in done}:
+            written = set(done)
+            gone = [p for p in self._superseded
+                    if p not in written and (p.is_file() or p.is_symlink())]
+            for p in gone:
+                p.unlink(missing_ok=True)
+            for d in {f.parent for f in [*done, *gone]}:
                 _fsync_dir(d)
             self._staged = []
             self._made_dirs = []
+            self._superseded = []
         for fn in self._after:
             fn()
         self._after = []
@@ -223,6 +240,7 @@ class ResultSet:
                     d.rmdir()
             self._made_dirs = []
             self._after = []
+            self._superseded = []
 
 
 _active: list[ResultSet] = []
@@ -231,6 +249,15 @@ _active: list[ResultSet] = []
 def active_result_set() -> ResultSet | None:
     """The result set the current command writes into, or None (each file on its own)."""
     return _active[-1] if _active else None
+
+
+def supersede(*paths: str | Path) -> None:
+    """Name files of the running command's family that this run does not write: the active
+    result set removes them when it commits (module docstring, 4). Outside a result set
+    (library use) nothing is removed."""
+    rs = active_result_set()
+    if rs is not None:
+        rs.supersede(*paths)
 
 
 @contextlib.contextmanager
