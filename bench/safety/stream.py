@@ -216,47 +216,48 @@ def _ok(pose, s, Bj, Pj, exc_pos, exc_neg, l_in, h_in, R, beta, L):  # pragma: n
 
 
 @njit(cache=True, nogil=True)
+def _bisect(pose, lo, hi, nbis, Bj, Pj, exc_pos, exc_neg, l_in, h_in, R, beta,
+            L):  # pragma: no cover - compiled
+    # nbis halvings of [lo, hi] (lo inside, hi outside): the inside end
+    for _ in range(nbis):
+        mid = 0.5 * (lo + hi)
+        if _ok(pose, mid, Bj, Pj, exc_pos, exc_neg, l_in, h_in, R, beta, L):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True, nogil=True)
 def _reach_scale(pose, r0, nbis, Bj, Pj, exc_pos, exc_neg, l_in, h_in, R, beta, L,
                  q):  # pragma: no cover - compiled
     # back_end.reach_scale of one pose: the scale s in [0, 1] towards neutral
     for i in range(6):
         q[i] = pose[i] / r0
     s = 1.0
-    inside = _ok(q, 1.0, Bj, Pj, exc_pos, exc_neg, l_in, h_in, R, beta, L) and \
-        _ok(pose, 1.0, Bj, Pj, exc_pos, exc_neg, l_in, h_in, R, beta, L)
-    if inside:
+    if _ok(q, 1.0, Bj, Pj, exc_pos, exc_neg, l_in, h_in, R, beta, L) and \
+            _ok(pose, 1.0, Bj, Pj, exc_pos, exc_neg, l_in, h_in, R, beta, L):
         return s  # not a candidate, and s * pose = pose was just found inside
-    if not inside:  # a candidate (back_end.reach_scale)
-        smax = 1.0 / r0
-        G = _REACH_GRID
-        first = G
-        for i in range(G - 1, -1, -1):  # the first crossing on the grid
-            if not _ok(pose, smax * (i + 1) / G, Bj, Pj, exc_pos, exc_neg, l_in, h_in, R,
-                       beta, L):
-                first = i
-        if first < G:
-            lo = smax * first / G if first > 0 else 0.0
-            hi = smax * (min(first, G - 1) + 1) / G
-            for _ in range(nbis):
-                mid = 0.5 * (lo + hi)
-                if _ok(pose, mid, Bj, Pj, exc_pos, exc_neg, l_in, h_in, R, beta, L):
-                    lo = mid
-                else:
-                    hi = mid
-            r = 1.0 / max(lo, 1e-300)
-        else:
-            r = 1.0 / smax
-        if r > r0:
-            s = (r0 + (1 - r0) * math.tanh((r - r0) / (1 - r0))) / r
+    # a candidate (back_end.reach_scale)
+    smax = 1.0 / r0
+    G = _REACH_GRID
+    first = G
+    for i in range(G - 1, -1, -1):  # the first crossing on the grid
+        if not _ok(pose, smax * (i + 1) / G, Bj, Pj, exc_pos, exc_neg, l_in, h_in, R,
+                   beta, L):
+            first = i
+    if first < G:
+        lo = smax * first / G if first > 0 else 0.0
+        hi = smax * (min(first, G - 1) + 1) / G
+        lo = _bisect(pose, lo, hi, nbis, Bj, Pj, exc_pos, exc_neg, l_in, h_in, R, beta, L)
+        r = 1.0 / max(lo, 1e-300)
+    else:
+        r = 1.0 / smax
+    if r > r0:
+        s = (r0 + (1 - r0) * math.tanh((r - r0) / (1 - r0))) / r
     if not _ok(pose, s, Bj, Pj, exc_pos, exc_neg, l_in, h_in, R, beta, L):
-        lo, hi = 0.0, s  # lo is always inside (0 = neutral)
-        for _ in range(nbis):
-            mid = 0.5 * (lo + hi)
-            if _ok(pose, mid, Bj, Pj, exc_pos, exc_neg, l_in, h_in, R, beta, L):
-                lo = mid
-            else:
-                hi = mid
-        s = lo
+        s = _bisect(pose, 0.0, s, nbis, Bj, Pj, exc_pos, exc_neg, l_in, h_in, R, beta,
+                    L)  # 0 = neutral is always inside
     return s
 
 
