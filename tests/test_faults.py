@@ -555,3 +555,17 @@ def test_a_later_run_removes_the_optional_files_of_an_earlier_one_and_nothing_el
     assert not (out / "cwa.csv").exists() and (out / "cwa.json").exists()
     assert (out / "run.json").exists()  # another command's set is not this one's family
     assert no_temporaries(out)
+
+
+def test_a_superseded_name_spelled_otherwise_never_removes_the_file_just_written(tmp_path):
+    from bench.records.output import ResultSet
+
+    d = tmp_path / "res"
+    rs = ResultSet()
+    rs.temp_for(d / "run.csv").write_text("new")
+    (d / "run.mat").write_text("old")
+    (d / "sub").mkdir()
+    rs.supersede(d / "sub" / ".." / "run.csv", tmp_path / "." / "res" / "run.mat")
+    rs.commit()
+    assert (d / "run.csv").read_text() == "new"
+    assert not (d / "run.mat").exists()

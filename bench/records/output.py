@@ -214,9 +214,10 @@ class ResultSet:
             for tmp, final in self._staged:
                 os.replace(tmp, final)
                 done.append(final)
-            written = set(done)
-            gone = [p for p in self._superseded
-                    if p not in written and (p.is_file() or p.is_symlink())]
+            # by the file each name reaches, not by spelling: d/../d/run.csv is d/run.csv
+            written = {os.path.realpath(f) for f in done}
+            gone = [p for p in self._superseded if os.path.realpath(p) not in written
+                    and (p.is_file() or p.is_symlink())]
             for p in gone:
                 p.unlink(missing_ok=True)
             for d in {f.parent for f in [*done, *gone]}:
