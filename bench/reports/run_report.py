@@ -84,15 +84,23 @@ def cues_figure(r) -> str:
             ax.plot(t, k * meas[:n, i], color=C_MEASURED, lw=0.8, label="bench measured")
             ax.set_title(f"{names[i]} [{unit}]", fontsize=10)
             ax.grid(alpha=0.3)
+    return _cue_grid_png(fig, axs, ("specific force [m/s²]", "angular rate [deg/s]"),
+                         "Cues at the pilot head: aircraft, CWA prediction, bench measurement",
+                         "cues")
+
+
+def _cue_grid_png(fig, axs, ylabels: tuple[str, str], title: str, alt: str) -> str:
+    """Finish a 2 x 3 grid of cue axes (specific force above, angular rate below): axis
+    labels, one legend for all, the title; the figure as an embedded PNG."""
     for ax in axs[1]:
         ax.set_xlabel("time [s]")
-    axs[0, 0].set_ylabel("specific force [m/s²]")
-    axs[1, 0].set_ylabel("angular rate [deg/s]")
+    axs[0, 0].set_ylabel(ylabels[0])
+    axs[1, 0].set_ylabel(ylabels[1])
     h, lab = axs[0, 0].get_legend_handles_labels()
     fig.legend(h, lab, loc="lower center", ncol=3, frameon=False)
-    fig.suptitle("Cues at the pilot head: aircraft, CWA prediction, bench measurement")
+    fig.suptitle(title)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
-    return png(fig, alt="cues")
+    return png(fig, alt=alt)
 
 
 def perceived_figure(r) -> str:
@@ -117,16 +125,10 @@ def perceived_figure(r) -> str:
                     label="simulator (measured), perceived")
             ax.set_title(f"perceived {names[i]} [{unit}]", fontsize=10)
             ax.grid(alpha=0.3)
-    for ax in axs[1]:
-        ax.set_xlabel("time [s]")
-    axs[0, 0].set_ylabel("otolith output [m/s², model-scaled]")
-    axs[1, 0].set_ylabel("canal output [deg/s]")
-    h, lab = axs[0, 0].get_legend_handles_labels()
-    fig.legend(h, lab, loc="lower center", ncol=3, frameon=False)
-    fig.suptitle("Perceived cues (otoliths eq. 2.2, semicircular canals eq. 2.1): what the "
-                 "VMPE compares")
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
-    return png(fig, alt="perceived cues")
+    return _cue_grid_png(fig, axs, ("otolith output [m/s², model-scaled]",
+                                    "canal output [deg/s]"),
+                         "Perceived cues (otoliths eq. 2.2, semicircular canals eq. 2.1): "
+                         "what the VMPE compares", "perceived cues")
 
 
 def legs_figure(r) -> str:
